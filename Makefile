@@ -1,0 +1,36 @@
+# asvsim: every target creates .venv and installs the project on first use.
+PY_SYS ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+
+.PHONY: demo test test-slow bench lint format clean
+
+$(STAMP): pyproject.toml
+	test -x $(PY) || $(PY_SYS) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m asvsim demo --out out
+
+test: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m pytest
+
+test-slow: $(STAMP)
+	MPLBACKEND=Agg $(PY) -m pytest -m slow
+
+bench: $(STAMP)
+	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check asvsim tests benchmarks
+	$(VENV)/bin/ruff format --check asvsim tests benchmarks
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format asvsim tests benchmarks
+	$(VENV)/bin/ruff check --fix asvsim tests benchmarks
+
+clean:
+	rm -rf $(VENV) out build *.egg-info .pytest_cache

@@ -1,0 +1,48 @@
+"""The ``asvsim`` command: one sub-command per module of :mod:`asvsim.commands`.
+
+User mistakes (:class:`~asvsim.errors.AsvsimError`) print one line on stderr and exit 2;
+no traceback is shown for them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+from collections.abc import Sequence
+
+from asvsim import __version__, commands
+from asvsim.errors import AsvsimError
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every discovered sub-command registered."""
+    parser = argparse.ArgumentParser(
+        prog="asvsim",
+        description="Testbed for autonomous surface vehicles that map the geomagnetic field.",
+    )
+    parser.add_argument("--version", action="version", version=f"asvsim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"{commands.__name__}.{info.name}")
+        p = module.add_parser(sub)
+        p.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the process exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args._run(args) or 0)
+    except AsvsimError as exc:
+        print(f"asvsim {args.command}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print(f"asvsim {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

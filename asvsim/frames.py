@@ -1,0 +1,153 @@
+"""Rotations and frame helpers.
+
+Conventions (ARCHITECTURE.md): navigation frame NED, body frame FRD, attitude as ZYX Euler
+angles (roll phi, pitch theta, yaw psi) with ``R_nb = Rz(psi) @ Ry(theta) @ Rx(phi)`` mapping
+body vectors to NED. All angles are radians. Functions accept scalars or arrays and
+broadcast over leading axes; rotation matrices have shape ``(..., 3, 3)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+
+def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
+    """Wrap angles to the half-open interval [-pi, pi).
+
+    Parameters
+    ----------
+    angle : array_like
+        Angles in radians.
+
+    Returns
+    -------
+    ndarray or float
+        The same angles wrapped to [-pi, pi).
+    """
+    a = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return float(a) if a.ndim == 0 else a
+
+
+def rot_x(phi: ArrayLike) -> NDArray[np.float64]:
+    """Elementary rotation about x by ``phi`` radians, shape ``(..., 3, 3)``."""
+    c, s = np.cos(phi), np.sin(phi)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([np.stack([o, z, z], -1), np.stack([z, c, -s], -1), np.stack([z, s, c], -1)], -2)
+
+
+def rot_y(theta: ArrayLike) -> NDArray[np.float64]:
+    """Elementary rotation about y by ``theta`` radians, shape ``(..., 3, 3)``."""
+    c, s = np.cos(theta), np.sin(theta)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([np.stack([c, z, s], -1), np.stack([z, o, z], -1), np.stack([-s, z, c], -1)], -2)
+
+
+def rot_z(psi: ArrayLike) -> NDArray[np.float64]:
+    """Elementary rotation about z by ``psi`` radians, shape ``(..., 3, 3)``."""
+    c, s = np.cos(psi), np.sin(psi)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([np.stack([c, -s, z], -1), np.stack([s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def euler_to_dcm(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> NDArray[np.float64]:
+    """Body-to-NED rotation ``R_nb = Rz(yaw) Ry(pitch) Rx(roll)`` from ZYX Euler angles.
+
+    Parameters
+    ----------
+    roll, pitch, yaw : array_like
+        Euler angles in radians, broadcast against each other.
+
+    Returns
+    -------
+    ndarray, shape (..., 3, 3)
+        ``R_nb``; ``R_nb @ v_body`` gives the vector in NED.
+    """
+    roll, pitch, yaw = np.broadcast_arrays(
+        np.asarray(roll, float), np.asarray(pitch, float), np.asarray(yaw, float)
+    )
+    return rot_z(yaw) @ rot_y(pitch) @ rot_x(roll)
+
+
+def dcm_to_euler(R: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """ZYX Euler angles (roll, pitch, yaw) in radians from ``R_nb`` of shape ``(..., 3, 3)``.
+
+    Pitch is in [-pi/2, pi/2]; yaw and roll in (-pi, pi].
+    """
+    R = np.asarray(R, float)
+    roll = np.arctan2(R[..., 2, 1], R[..., 2, 2])
+    pitch = -np.arcsin(np.clip(R[..., 2, 0], -1.0, 1.0))
+    yaw = np.arctan2(R[..., 1, 0], R[..., 0, 0])
+    return roll, pitch, yaw
+
+
+def body_to_ned(R_nb: ArrayLike, v_body: ArrayLike) -> NDArray[np.float64]:
+    """Rotate body-frame (FRD) vectors ``(..., 3)`` into NED with ``R_nb`` ``(..., 3, 3)``."""
+    return np.einsum("...ij,...j->...i", np.asarray(R_nb, float), np.asarray(v_body, float))
+
+
+def ned_to_body(R_nb: ArrayLike, v_ned: ArrayLike) -> NDArray[np.float64]:
+    """Rotate NED vectors ``(..., 3)`` into the body frame: ``R_nb^T v``."""
+    return np.einsum("...ji,...j->...i", np.asarray(R_nb, float), np.asarray(v_ned, float))
+
+
+def skew(w: ArrayLike) -> NDArray[np.float64]:
+    """Skew-symmetric cross-product matrix ``S(w)`` with ``S(w) v = w x v``."""
+    w = np.asarray(w, float)
+    z = np.zeros_like(w[..., 0])
+    return np.stack(
+        [
+            np.stack([z, -w[..., 2], w[..., 1]], -1),
+            np.stack([w[..., 2], z, -w[..., 0]], -1),
+            np.stack([-w[..., 1], w[..., 0], z], -1),
+        ],
+        -2,
+    )
+
+
+def rotation_from_vector(rotvec: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrix from a rotation vector (axis times angle, radians), Rodrigues' formula."""
+    rv = np.asarray(rotvec, float)
+    angle = np.linalg.norm(rv, axis=-1)[..., None, None]
+    K = skew(rv)
+    small = angle < 1e-12
+    safe = np.where(small, 1.0, angle)
+    eye = np.broadcast_to(np.eye(3), K.shape)
+    return eye + np.sin(safe) / safe * K + (1.0 - np.cos(safe)) / safe**2 * (K @ K) * ~small + (
+        0.5 * (K @ K) * small
+    )
+
+
+def ned_to_enu(v_ned: ArrayLike) -> NDArray[np.float64]:
+    """Reorder NED components ``(..., 3)`` to ENU (east, north, up)."""
+    v = np.asarray(v_ned, float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], -1)
+
+
+def enu_to_ned(v_enu: ArrayLike) -> NDArray[np.float64]:
+    """Reorder ENU components ``(..., 3)`` to NED (north, east, down)."""
+    v = np.asarray(v_enu, float)
+    return np.stack([v[..., 1], v[..., 0], -v[..., 2]], -1)
+
+
+def field_elements(b_ned: ArrayLike) -> dict[str, NDArray[np.float64]]:
+    """Magnetic elements of NED field vectors ``(..., 3)`` in nT.
+
+    Returns
+    -------
+    dict
+        ``X, Y, Z, H, F`` in nT and ``D, I`` in radians: D = atan2(Y, X) from true north,
+        I = atan2(Z, H) positive downward, F = |B|.
+    """
+    b = np.asarray(b_ned, float)
+    x, y, z = b[..., 0], b[..., 1], b[..., 2]
+    h = np.hypot(x, y)
+    return {
+        "X": x,
+        "Y": y,
+        "Z": z,
+        "H": h,
+        "F": np.sqrt(h**2 + z**2),
+        "D": np.arctan2(y, x),
+        "I": np.arctan2(z, h),
+    }

@@ -1,0 +1,1 @@
+"""Missions: scenario schema and loader, closed-loop runner, survey-log formats."""
