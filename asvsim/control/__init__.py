@@ -1,0 +1,1 @@
+"""Control: heading PD, speed loop, thrust allocation; gain design with python-control."""

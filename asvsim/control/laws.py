@@ -1,0 +1,55 @@
+"""Heading PD, surge-speed PI with model feed-forward, and yaw-first thrust allocation.
+
+- Heading: N = K_p,psi wrap(psi_d - psi) - K_d,psi r (derivative on the measured yaw rate, so a
+  waypoint switch does not kick the derivative), saturated at N_max.
+- Speed: X = X_ff(u_d) + K_p,u (u_d - u) + K_i,u int (u_d - u) dt with the feed-forward
+  X_ff(u) = -X_u u - X_|u|u |u| u from the model's own resistance and a clamped integral.
+- Allocation to two thrusters at +-y_T: T_p - T_s = N / y_T, T_p + T_s = X. The difference is
+  placed first (clipped to the span the thrusters have at the current advance speed), then the
+  common mode is shifted into the range that is left, so saturation never costs yaw authority.
+  Each thrust is turned into a command through the inverse thrust model.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from asvsim.guidance.laws import wrap
+from asvsim.vessel.layout import P_YT
+from asvsim.vessel.thrusters import command_for_thrust, thrust_limits_N
+
+# control parameter row
+(C_KP_PSI, C_KD_PSI, C_KP_U, C_KI_U, C_N_MAX, C_I_MAX, C_FF_U, C_FF_UU) = range(8)
+NC = 8
+# control state row
+(K_INT,) = range(1)
+NK = 1
+
+
+@njit(cache=True)
+def heading_pd(psi_d, psi, r, cp):
+    """Yaw moment (N m) from the PD heading law."""
+    n = cp[C_KP_PSI] * wrap(psi_d - psi) - cp[C_KD_PSI] * r
+    return min(max(n, -cp[C_N_MAX]), cp[C_N_MAX])
+
+
+@njit(cache=True)
+def speed_pi(u_d, u, cp, cs, dt):
+    """Surge force (N) from the speed loop; updates the integral in ``cs`` (anti-windup clamp)."""
+    e = u_d - u
+    cs[K_INT] = min(max(cs[K_INT] + cp[C_KI_U] * e * dt, -cp[C_I_MAX]), cp[C_I_MAX])
+    ff = cp[C_FF_U] * u_d + cp[C_FF_UU] * abs(u_d) * u_d
+    return ff + cp[C_KP_U] * e + cs[K_INT]
+
+
+@njit(cache=True)
+def allocate(x_force, n_moment, va, pv):
+    """Thruster commands (port, starboard) in [-1, 1] for surge force and yaw moment."""
+    t_min, t_max = thrust_limits_N(va, pv)
+    span = t_max - t_min
+    diff = min(max(n_moment / pv[P_YT], -span), span)
+    half = 0.5 * abs(diff)
+    mean = min(max(0.5 * x_force, t_min + half), t_max - half)
+    tp = mean + 0.5 * diff
+    ts = mean - 0.5 * diff
+    return command_for_thrust(tp, va, pv), command_for_thrust(ts, va, pv)

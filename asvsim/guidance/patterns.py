@@ -1,0 +1,105 @@
+"""Survey patterns that produce waypoint lists in local (north, east) metres.
+
+- :func:`lawnmower`: parallel lines across a polygon at a given spacing and heading, flown
+  alternately (boustrophedon); ``turn_side`` chooses the side of the first turn. Because the
+  turns alternate, the headings seen are the line heading, its reciprocal and the half circle
+  the turns sweep: half of the heading circle (METHODS.md; calibration reports it).
+- :func:`racetrack`: two straights joined by half circles, flown in one sense for a number of
+  laps, so every heading is seen.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from asvsim.errors import ScenarioError
+
+
+def _polygon_chords(poly: np.ndarray, offset: float) -> list[float]:
+    """Along-line coordinates where the line v = offset crosses the polygon edges (u, v frame)."""
+    xs = []
+    n = len(poly)
+    for i in range(n):
+        (u0, v0), (u1, v1) = poly[i], poly[(i + 1) % n]
+        if (v0 <= offset < v1) or (v1 <= offset < v0):
+            xs.append(u0 + (offset - v0) * (u1 - u0) / (v1 - v0))
+    return sorted(xs)
+
+
+def lawnmower(polygon_m: list, spacing_m: float, direction_rad: float, turn_side: str = "right") -> np.ndarray:
+    """Waypoints of a lawnmower survey over a simple polygon.
+
+    Parameters
+    ----------
+    polygon_m : list of [north, east]
+        Vertices of the survey area (at least 3), in order.
+    spacing_m : float
+        Distance between adjacent lines.
+    direction_rad : float
+        Heading of the first line, clockwise from north.
+    turn_side : {"right", "left"}
+        Side of the first turn: the second line lies to starboard ("right") or port of the first.
+
+    Returns
+    -------
+    ndarray, shape (K, 2)
+        (north, east) of the line end points in flight order.
+    """
+    poly = np.asarray(polygon_m, float)
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
+        raise ScenarioError("[mission] polygon_m: a lawnmower needs at least 3 [north, east] vertices")
+    if spacing_m <= 0:
+        raise ScenarioError("[mission] line_spacing_m must be positive")
+    along = np.array([np.cos(direction_rad), np.sin(direction_rad)])
+    right = np.array([-along[1], along[0]])  # starboard of the line heading
+    side = 1.0 if turn_side == "right" else -1.0
+    uv = np.column_stack([poly @ along, side * (poly @ right)])
+    v_min, v_max = uv[:, 1].min(), uv[:, 1].max()
+    offsets = np.arange(v_min + 0.5 * spacing_m, v_max, spacing_m)
+    if len(offsets) == 0:
+        offsets = np.array([0.5 * (v_min + v_max)])
+    pts = []
+    for j, v in enumerate(offsets):
+        xs = _polygon_chords(uv, v)
+        if len(xs) < 2:
+            continue
+        a, b = xs[0], xs[-1]
+        seg = [(a, v), (b, v)] if j % 2 == 0 else [(b, v), (a, v)]
+        pts.extend(seg)
+    if len(pts) < 2:
+        raise ScenarioError("[mission] polygon_m: no survey line fits inside the polygon")
+    uv_pts = np.asarray(pts)
+    return uv_pts[:, :1] * along + side * uv_pts[:, 1:] * right
+
+
+def racetrack(center_m: tuple[float, float], length_m: float, width_m: float, direction_rad: float,
+              laps: int = 1, turn_points: int = 6) -> np.ndarray:
+    """Waypoints of a racetrack flown clockwise (right turns) ``laps`` times.
+
+    Returns
+    -------
+    ndarray, shape (K, 2)
+        (north, east) waypoints, starting at the beginning of the first straight.
+    """
+    along = np.array([np.cos(direction_rad), np.sin(direction_rad)])
+    right = np.array([-along[1], along[0]])
+    c = np.asarray(center_m, float)
+    h, r = 0.5 * length_m, 0.5 * width_m
+    pts = []
+    for _ in range(laps):
+        pts.append(c - h * along)
+        pts.append(c + h * along)
+        for a in np.linspace(0, np.pi, turn_points + 2)[1:-1]:  # right turn around the far end
+            pts.append(c + h * along + r * np.sin(a) * along + r * (1 - np.cos(a)) * right)
+        pts.append(c + h * along + 2 * r * right)
+        pts.append(c - h * along + 2 * r * right)
+        for a in np.linspace(0, np.pi, turn_points + 2)[1:-1]:
+            pts.append(c - h * along - r * np.sin(a) * along + r * (1 + np.cos(a)) * right)
+    pts.append(c - h * along)
+    return np.asarray(pts)
+
+
+def path_length_m(waypoints: np.ndarray) -> float:
+    """Length of the polyline through the waypoints."""
+    w = np.asarray(waypoints, float)
+    return float(np.sum(np.hypot(*np.diff(w, axis=0).T)))

@@ -1,0 +1,117 @@
+"""The closed-loop step kernel, batched over N vessels (numba).
+
+One control tick per integration step: navigation estimate -> guidance -> control ->
+allocation -> disturbances -> RK4. Vessel i only reads row i of every array, so N batched
+vessels give exactly the N single runs. With ``use_nav`` false the controller sees the true
+state (perfect navigation); otherwise it reads ``nav`` (north, east, psi, u, v, r over ground),
+which the caller updates between calls (the EKF of :mod:`asvsim.navigation`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from asvsim.control.laws import allocate, heading_pd, speed_pi
+from asvsim.guidance.laws import G_SPEED, S_CT, S_DONE, S_K, S_PSI_D, S_PSI_E, guidance_tick
+from asvsim.vessel.disturbances import current_velocity, wave_load, wind_velocity
+from asvsim.vessel.integrator import rk4_step
+from asvsim.vessel.layout import NX, X_CP, X_CS, X_E, X_EJ, X_N, X_PSI, X_R, X_U, X_V
+from asvsim.vessel.thrusters import current_A, thrust_N
+
+# recorded columns
+(R_T, R_N, R_E, R_PSI, R_UG, R_VG, R_R, R_UR, R_VR, R_TP, R_TS, R_IP, R_IS, R_PSI_E, R_CT, R_K,
+ R_CMD_P, R_CMD_S, R_EJ, R_PSI_D, R_CUR_N, R_CUR_E) = range(22)  # fmt: skip
+NR = 22
+RECORD_NAMES = (
+    "t", "north", "east", "psi", "u_g", "v_g", "r", "u_r", "v_r", "thrust_p", "thrust_s",
+    "current_p", "current_s", "psi_e", "cross_track", "waypoint_index", "cmd_p", "cmd_s",
+    "energy_J", "psi_d", "current_n", "current_e",
+)  # fmt: skip
+
+
+@njit(cache=True)
+def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
+                    step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
+    """Advance every vessel by ``n_steps`` steps of ``dt`` seconds, in place.
+
+    Parameters
+    ----------
+    x : (N, NX) states; pv : (N, NP) vessel parameters.
+    gs, gp : (N, NS) guidance states and (N, NG) parameters; cp, cs: control params / states.
+    wp : (N, W, 2) waypoints, n_wp : (N,) counts.
+    sc, waves, gusts, current : disturbance tables of :mod:`asvsim.vessel.disturbances`.
+    nav : (N, 6) navigation estimates, read when ``use_nav``.
+    step0 : index of the first step (time = step0 * dt); records fall on multiples of
+        ``record_every`` (0: record nothing).
+    rec : (N, R, NR) record buffer; n_rec : (N,) rows written so far (updated).
+    stop_when_done : freeze a vessel once it has reached its last waypoint.
+
+    Returns
+    -------
+    int
+        Number of vessels still running.
+    """
+    n_vessels = x.shape[0]
+    k4 = np.empty((4, NX))
+    tmp = np.empty(NX)
+    running = 0
+    for i in range(n_vessels):
+        xi = x[i]
+        for j in range(n_steps):
+            step = step0 + j
+            done = gs[i, S_DONE] > 0.0
+            if done and stop_when_done:
+                break
+            t = step * dt
+            psi = xi[X_PSI]
+            c, s = math.cos(psi), math.sin(psi)
+            cur_n, cur_e = current_velocity(t, sc[i], current[i])
+            u_g = xi[X_U] + c * cur_n + s * cur_e
+            v_g = xi[X_V] - s * cur_n + c * cur_e
+            if use_nav:
+                en, ee, epsi, eu, er = nav[i, 0], nav[i, 1], nav[i, 2], nav[i, 3], nav[i, 5]
+            else:
+                en, ee, epsi, eu, er = xi[X_N], xi[X_E], psi, u_g, xi[X_R]
+            cmd_p = 0.0
+            cmd_s = 0.0
+            if not done:
+                psi_d = guidance_tick(gs[i], gp[i], wp[i], n_wp[i], en, ee, epsi, dt)
+                if gs[i, S_DONE] == 0.0:
+                    n_cmd = heading_pd(psi_d, epsi, er, cp[i])
+                    x_cmd = speed_pi(gp[i, G_SPEED], eu, cp[i], cs[i], dt)
+                    cmd_p, cmd_s = allocate(x_cmd, n_cmd, eu, pv[i])
+            if record_every > 0 and step % record_every == 0 and n_rec[i] < rec.shape[1]:
+                r = rec[i, n_rec[i]]
+                u_r = xi[X_U]
+                r[R_T] = t
+                r[R_N] = xi[X_N]
+                r[R_E] = xi[X_E]
+                r[R_PSI] = psi
+                r[R_UG] = u_g
+                r[R_VG] = v_g
+                r[R_R] = xi[X_R]
+                r[R_UR] = u_r
+                r[R_VR] = xi[X_V]
+                r[R_TP] = thrust_N(xi[X_CP], u_r, pv[i])
+                r[R_TS] = thrust_N(xi[X_CS], u_r, pv[i])
+                r[R_IP] = current_A(xi[X_CP], u_r, pv[i])
+                r[R_IS] = current_A(xi[X_CS], u_r, pv[i])
+                r[R_PSI_E] = gs[i, S_PSI_E]
+                r[R_CT] = gs[i, S_CT]
+                r[R_K] = gs[i, S_K]
+                r[R_CMD_P] = cmd_p
+                r[R_CMD_S] = cmd_s
+                r[R_EJ] = xi[X_EJ]
+                r[R_PSI_D] = gs[i, S_PSI_D]
+                r[R_CUR_N] = cur_n
+                r[R_CUR_E] = cur_e
+                n_rec[i] += 1
+            wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sc[i], waves[i])
+            wind_n, wind_e = wind_velocity(t, sc[i], gusts[i])
+            rk4_step(xi, pv[i], dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
+        if gs[i, S_DONE] == 0.0:
+            running += 1
+    return running

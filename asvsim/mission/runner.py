@@ -1,0 +1,100 @@
+"""Run a scenario end to end and write its outputs (track.csv, metrics.json, figures)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from asvsim.frames import wrap_angle
+from asvsim.io import write_json
+from asvsim.mission.metrics import tracking_metrics
+from asvsim.mission.scenario import Scenario
+from asvsim.mission.simulate import Track, simulate
+from asvsim.mission.surveylog import write_table
+from asvsim.vessel.attitude import roll_pitch
+
+TRACK_COLUMNS = (
+    "time_s", "north_m", "east_m", "lat_deg", "lon_deg", "roll_deg", "pitch_deg", "yaw_deg",
+    "u_mps", "v_mps", "r_dps", "thrust_port_N", "thrust_stbd_N", "current_port_A",
+    "current_stbd_A", "heading_error_deg", "cross_track_m", "waypoint_index",
+)  # fmt: skip
+
+
+@dataclass
+class MissionResult:
+    """A finished run: the track table, its metrics, and the raw track for later stages."""
+
+    scenario: Scenario
+    track: Track
+    table: dict[str, np.ndarray]
+    metrics: dict
+    extras: dict = field(default_factory=dict)
+
+
+def heading_deg(psi_rad: np.ndarray) -> np.ndarray:
+    """Heading in degrees in [0, 360) from yaw in radians."""
+    return np.degrees(np.asarray(wrap_angle(psi_rad))) % 360.0
+
+
+def track_table(scenario: Scenario, track: Track) -> dict[str, np.ndarray]:
+    """The track.csv columns (documented ones first, then extras) of a recorded track."""
+    c = track.columns
+    lat, lon = scenario.frame.to_geodetic(c["north"], c["east"])
+    v = scenario.cfg["vessel"]
+    roll, pitch = roll_pitch(c["t"], c["north"], c["east"], c["psi"], c["u_r"], c["r"], track.vessel,
+                             track.coeffs, track.waves, math.radians(v["heel_deg"]), math.radians(v["trim_deg"]))
+    return {
+        "time_s": c["t"],
+        "north_m": c["north"],
+        "east_m": c["east"],
+        "lat_deg": lat,
+        "lon_deg": lon,
+        "roll_deg": np.degrees(roll),
+        "pitch_deg": np.degrees(pitch),
+        "yaw_deg": heading_deg(c["psi"]),
+        "u_mps": c["u_g"],
+        "v_mps": c["v_g"],
+        "r_dps": np.degrees(c["r"]),
+        "thrust_port_N": c["thrust_p"],
+        "thrust_stbd_N": c["thrust_s"],
+        "current_port_A": c["current_p"],
+        "current_stbd_A": c["current_s"],
+        "heading_error_deg": np.degrees(c["psi_e"]),
+        "cross_track_m": c["cross_track"],
+        "waypoint_index": c["waypoint_index"].astype(np.int64),
+        "desired_heading_deg": heading_deg(c["psi_d"]),
+        "command_port": c["cmd_p"],
+        "command_stbd": c["cmd_s"],
+        "u_water_mps": c["u_r"],
+        "v_water_mps": c["v_r"],
+        "water_current_n_mps": c["current_n"],
+        "water_current_e_mps": c["current_e"],
+        "energy_Wh": c["energy_J"] / 3600.0,
+    }
+
+
+def run_mission(scenario: Scenario, seed: int | None = None, progress=None) -> MissionResult:
+    """Simulate ``scenario`` and compute its track table and metrics (nothing is written)."""
+    track = simulate(scenario, seed, progress)
+    table = track_table(scenario, track)
+    metrics = tracking_metrics(track.columns, track.waypoints_reached, len(track.waypoints))
+    metrics["completed"] = track.completed
+    metrics["seed"] = track.seed
+    metrics["scenario"] = scenario.name
+    return MissionResult(scenario, track, table, metrics)
+
+
+def write_outputs(result: MissionResult, out_dir: str | Path, figures: bool = True) -> list[Path]:
+    """Write track.csv, metrics.json and the figures into ``out_dir`` (each file atomically)."""
+    out = Path(out_dir)
+    written = [out / "track.csv", out / "metrics.json"]
+    write_table(out / "track.csv", result.table)
+    write_json(out / "metrics.json", result.metrics)
+    if figures:
+        from asvsim import plots
+
+        written += plots.mission_figures(result, out / "figures")
+    return written

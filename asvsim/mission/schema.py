@@ -1,0 +1,271 @@
+"""The scenario schema: every key with its type, default, unit, allowed range and meaning.
+
+One declarative table drives validation (:func:`validate`), defaults, dotted overrides for
+sweeps and the generated reference docs/scenarios.md (:func:`schema_markdown`). Tables whose
+keys belong to other modules (``world``, ``sensors``, ``navigation``) are validated by those
+modules' own ``from_config``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from asvsim.errors import ScenarioError
+from asvsim.guidance.laws import GUIDANCE_LAWS
+from asvsim.vessel.params import KNOT_MPS, PRESETS, KRISO, VesselParams
+
+PATTERNS = ("file", "lawnmower", "racetrack")
+TURN_SIDES = ("right", "left")
+
+
+@dataclass(frozen=True)
+class Key:
+    """One scenario key: ``kind`` is float, int, str, bool, "points" (list of pairs) or None."""
+
+    kind: Any
+    default: Any
+    doc: str
+    unit: str = ""
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple = ()
+    lo_open: bool = False
+
+
+def _vessel_keys() -> dict[str, Key]:
+    keys = {
+        "preset": Key(str, "kriso", "vessel preset", choices=tuple(sorted(PRESETS))),
+        "heel_deg": Key(float, 1.0, "static heel from payload imbalance (+ starboard down)", "deg", -10, 10),
+        "trim_deg": Key(float, -1.0, "static trim (+ bow up)", "deg", -10, 10),
+        "start_speed_kn": Key(float, 0.0, "initial surge speed", "kn", 0, 5),
+    }
+    for f in dataclasses.fields(VesselParams):
+        if f.type in ("float", float) and f.name not in ("water_density_kgpm3",):
+            keys[f.name] = Key(float, None, f"override of the preset's {f.name.replace('_', ' ')} "
+                               f"(kriso: {getattr(KRISO, f.name):g})", _unit_of(f.name), 0.0, None,
+                               lo_open=f.name not in ("cg_height_above_waterline_m", "x_thruster_m",
+                                                      "idle_current_A", "appendage_drag_area_m2",
+                                                      "wind_cn", "payload_mass_kg"))
+    keys["x_thruster_m"] = dataclasses.replace(keys["x_thruster_m"], lo=None)
+    keys["water_density_kgpm3"] = Key(float, None, "water density (fresh 1000, sea 1025)", "kg/m^3", 990, 1050)
+    return keys
+
+
+def _unit_of(name: str) -> str:
+    for suffix, unit in (("_m2", "m^2"), ("_m", "m"), ("_kg", "kg"), ("_N", "N"), ("_s", "s"),
+                         ("_mps", "m/s"), ("_A", "A"), ("_V", "V")):
+        if name.endswith(suffix):
+            return unit
+    return "-"
+
+
+SCHEMA: dict[str, dict[str, Key]] = {
+    "scenario": {
+        "name": Key(str, "", "scenario name (default: the file name)"),
+        "description": Key(str, "", "free text"),
+        "seed": Key(int, 0, "random seed: fixes the whole run bit for bit", "", 0, 2**32 - 1),
+        "dt_s": Key(float, 0.05, "integration and control step", "s", 0.001, 0.5),
+        "record_rate_Hz": Key(float, 10.0, "rate of track.csv rows (and of the magnetometer log)", "Hz", 0.1, 1000),
+        "max_duration_s": Key(float, 14400.0, "stop the run at this time even if waypoints remain", "s", 1, 172800),
+    },
+    "location": {
+        "lat_deg": Key(float, 35.0 + 21 / 60 + 30.2 / 3600, "latitude of the local-frame origin", "deg", -89, 89),
+        "lon_deg": Key(float, 126.0 + 49 / 60 + 17.7 / 3600, "longitude of the local-frame origin", "deg", -180, 180),
+    },
+    "mission": {
+        "pattern": Key(str, "file", "how the waypoints are made", choices=PATTERNS),
+        "plan": Key(str, "", "waypoint file (CSV lat_deg,lon_deg or north_m,east_m; or GeoJSON), "
+                    "relative to the scenario file; pattern = file"),
+        "speed_kn": Key(float, 1.5, "speed set-point", "kn", 0.1, 5),
+        "start": Key(str, "first_waypoint", "start at the first waypoint heading to the second, or at start_m",
+                     choices=("first_waypoint", "start_m")),
+        "start_m": Key("points", [[0.0, 0.0]], "start position [[north, east]] when start = start_m", "m"),
+        "start_heading_deg": Key(float, 0.0, "initial heading when start = start_m", "deg", -360, 360),
+        "polygon_m": Key("points", [], "survey area [[north, east], ...] (lawnmower)", "m"),
+        "line_spacing_m": Key(float, 20.0, "lawnmower line spacing", "m", 0.5, 10000, lo_open=True),
+        "line_direction_deg": Key(float, 0.0, "lawnmower line heading, clockwise from north", "deg", -360, 360),
+        "turn_side": Key(str, "right", "side of the first lawnmower turn", choices=TURN_SIDES),
+        "center_m": Key("points", [[0.0, 0.0]], "racetrack centre [[north, east]]", "m"),
+        "length_m": Key(float, 200.0, "racetrack straight length", "m", 1, 100000),
+        "width_m": Key(float, 40.0, "racetrack width (turn diameter)", "m", 1, 10000),
+        "direction_deg": Key(float, 0.0, "racetrack straight heading", "deg", -360, 360),
+        "laps": Key(int, 2, "racetrack laps", "", 1, 1000),
+        "turn_points": Key(int, 6, "waypoints per racetrack half-circle", "", 2, 90),
+    },
+    "vessel": _vessel_keys(),
+    "guidance": {
+        "law": Key(str, "blended", "heading guidance law", choices=tuple(GUIDANCE_LAWS)),
+        "acceptance_radius_m": Key(float, 3.0, "waypoint acceptance radius", "m", 0.1, 1000),
+        "lookahead_m": Key(float, 8.0, "lookahead distance Delta (lookahead, ilos)", "m", 0.1, 1000),
+        "ilos_gain": Key(float, 0.2, "ILOS integral gain kappa", "-", 0, 10),
+        "cross_track_gain_per_m": Key(float, 0.15, "k_ct of the blended law's path term", "1/m", 0, 10),
+        "blend_heading_scale_deg": Key(float, 20.0, "sigma_psi of the blending weight", "deg", 0.1, 180),
+        "blend_distance_scale_m": Key(float, 5.0, "sigma_s of the blending weight", "m", 0.01, 10000),
+    },
+    "control": {
+        "heading_kp": Key(float, 300.0, "heading proportional gain", "N m/rad", 0, 1e6),
+        "heading_kd": Key(float, 400.0, "heading derivative gain (on yaw rate)", "N m s/rad", 0, 1e6),
+        "speed_kp": Key(float, 100.0, "speed proportional gain", "N/(m/s)", 0, 1e6),
+        "speed_ki": Key(float, 10.0, "speed integral gain", "N/m", 0, 1e6),
+        "max_yaw_moment_Nm": Key(float, 400.0, "yaw moment saturation", "N m", 0, 1e6, lo_open=True),
+        "speed_integral_limit_N": Key(float, 40.0, "clamp of the speed integral", "N", 0, 1e6),
+    },
+    "environment": {
+        "current_speed_mps": Key(float, 0.0, "mean current speed", "m/s", 0, 3),
+        "current_direction_deg": Key(float, 0.0, "direction the current flows toward", "deg", -360, 360),
+        "current_variation": Key(float, 0.0, "relative amplitude of slow current-speed variation", "-", 0, 0.5),
+        "current_direction_variation_deg": Key(float, 0.0, "amplitude of slow current-direction swing", "deg", 0, 90),
+        "current_period_s": Key(float, 1800.0, "period of the slowest current variation", "s", 10, 1e6),
+        "wind_speed_mps": Key(float, 0.0, "mean wind speed", "m/s", 0, 30),
+        "wind_direction_deg": Key(float, 0.0, "direction the wind comes from", "deg", -360, 360),
+        "gust_intensity": Key(float, 0.0, "turbulence intensity sigma_u / U", "-", 0, 0.6),
+        "gust_length_m": Key(float, 50.0, "gust integral length scale", "m", 1, 1000),
+        "wave_height_m": Key(float, 0.0, "significant wave height H_s (0 = calm)", "m", 0, 2),
+        "wave_period_s": Key(float, 2.0, "peak period T_p", "s", 0.5, 20),
+        "wave_direction_deg": Key(float, 0.0, "direction the waves come from", "deg", -360, 360),
+        "wave_spread_deg": Key(float, 30.0, "half-width of cos^2 directional spreading", "deg", 0, 90),
+        "wave_components": Key(int, 24, "harmonic components of the wave spectrum", "", 1, 200),
+        "gust_components": Key(int, 16, "harmonic components of the gust spectrum", "", 1, 200),
+    },
+}
+# tables whose keys are validated by another module's from_config
+EXTERNAL_TABLES = ("world", "sensors", "navigation")
+
+
+def _check_value(table: str, name: str, key: Key, value: Any, where: str) -> Any:
+    label = f"{where}: [{table}] {name}"
+    if key.kind is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{label} = {value!r}: expected a number ({key.unit or 'no unit'})")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(f"{label} = {value!r}: expected a finite number")
+    elif key.kind is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{label} = {value!r}: expected an integer")
+    elif key.kind is str:
+        if not isinstance(value, str):
+            raise ScenarioError(f"{label} = {value!r}: expected a string")
+        if key.choices and value not in key.choices:
+            raise ScenarioError(f"{label} = {value!r}: allowed {', '.join(map(repr, key.choices))}")
+    elif key.kind is bool:
+        if not isinstance(value, bool):
+            raise ScenarioError(f"{label} = {value!r}: expected true or false")
+    elif key.kind == "points":
+        ok = isinstance(value, list) and all(
+            isinstance(p, list) and len(p) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
+                                                        and math.isfinite(c) for c in p) for p in value)
+        if not ok:
+            raise ScenarioError(f"{label}: expected a list of [north_m, east_m] pairs")
+        value = [[float(a), float(b)] for a, b in value]
+    if key.kind in (float, int):
+        lo_bad = key.lo is not None and (value <= key.lo if key.lo_open else value < key.lo)
+        hi_bad = key.hi is not None and value > key.hi
+        if lo_bad or hi_bad:
+            lo = "-inf" if key.lo is None else f"{key.lo:g}"
+            hi = "inf" if key.hi is None else f"{key.hi:g}"
+            br = "(" if key.lo_open else "["
+            raise ScenarioError(f"{label} = {value!r}: allowed range {br}{lo}, {hi}] {key.unit}".rstrip())
+    return value
+
+
+def validate(raw: dict, where: str = "scenario") -> dict[str, dict[str, Any]]:
+    """Check a parsed scenario against :data:`SCHEMA` and fill in the defaults.
+
+    Parameters
+    ----------
+    raw : dict
+        The parsed TOML document.
+    where : str
+        The file name, used in error messages.
+
+    Returns
+    -------
+    dict
+        ``{table: {key: value}}`` with every schema key present (defaults filled in) and the
+        external tables passed through unchanged.
+
+    Raises
+    ------
+    ScenarioError
+        For an unknown table or key, a wrong type, or a value out of range.
+    """
+    out: dict[str, dict[str, Any]] = {}
+    for table, body in raw.items():
+        if table not in SCHEMA and table not in EXTERNAL_TABLES:
+            allowed = ", ".join(list(SCHEMA) + list(EXTERNAL_TABLES))
+            raise ScenarioError(f"{where}: unknown table [{table}]; allowed: {allowed}")
+        if not isinstance(body, dict):
+            raise ScenarioError(f"{where}: {table} must be a table")
+    for table, keys in SCHEMA.items():
+        body = raw.get(table, {})
+        unknown = sorted(set(body) - set(keys))
+        if unknown:
+            raise ScenarioError(f"{where}: unknown key [{table}] {unknown[0]}; see docs/scenarios.md for the allowed keys")
+        out[table] = {
+            name: (_check_value(table, name, key, body[name], where) if name in body else key.default)
+            for name, key in keys.items()
+        }
+    for table in EXTERNAL_TABLES:
+        out[table] = dict(raw.get(table, {}))
+    return out
+
+
+def set_dotted(doc: dict, dotted: str, value: Any) -> dict:
+    """A copy of a raw scenario ``doc`` with ``table.key[.sub...]`` set to ``value``."""
+    import copy
+
+    parts = dotted.split(".")
+    if len(parts) < 2 or not all(parts):
+        raise ScenarioError(f"parameter {dotted!r}: expected table.key")
+    new = copy.deepcopy(doc)
+    node = new
+    for p in parts[:-1]:
+        node = node.setdefault(p, {})
+        if not isinstance(node, dict):
+            raise ScenarioError(f"parameter {dotted!r}: {p} is not a table")
+    node[parts[-1]] = value
+    return new
+
+
+def schema_markdown() -> str:
+    """The scenario reference (docs/scenarios.md) generated from :data:`SCHEMA`."""
+    lines = [
+        "# Scenario reference",
+        "",
+        "A scenario is a TOML file. Every key is optional; the default applies when it is left out.",
+        "Unknown tables or keys, wrong types and values outside the allowed range stop the run with",
+        "a one-line error that names the file, the key and what is allowed (exit status 2).",
+        "Angles are degrees in the file (radians inside the code); directions are clockwise from",
+        "true north. Any key can be overridden from the command line of `asvsim sweep` as",
+        "`table.key=value`.",
+        "",
+        "This page is generated from `asvsim/mission/schema.py` (`python -m asvsim.mission.schema`);",
+        "a test checks that it is up to date. The tables `[world]`, `[sensors.*]` and `[navigation]`",
+        "are documented in docs/field.md, docs/sensors.md and docs/navigation.md.",
+        "",
+    ]
+    for table, keys in SCHEMA.items():
+        lines += [f"## [{table}]", "", "| key | type | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
+        for name, k in keys.items():
+            kind = k.kind if isinstance(k.kind, str) else k.kind.__name__
+            if k.choices:
+                allowed = ", ".join(f"`{c}`" for c in k.choices)
+            elif k.lo is not None or k.hi is not None:
+                lo = "-inf" if k.lo is None else f"{k.lo:g}"
+                hi = "inf" if k.hi is None else f"{k.hi:g}"
+                allowed = f"{'(' if k.lo_open else '['}{lo}, {hi}]"
+            else:
+                allowed = ""
+            default = "preset" if k.default is None else (f"`{k.default!r}`" if not isinstance(k.default, float) else f"{k.default:g}")
+            lines.append(f"| `{name}` | {kind} | {default} | {k.unit} | {allowed} | {k.doc} |")
+        lines.append("")
+    lines.append(f"Speeds in knots convert with 1 kn = {KNOT_MPS} m/s.")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    print(schema_markdown(), end="")

@@ -1,0 +1,60 @@
+"""Matplotlib figures (headless, Agg). Each function saves PNGs atomically and returns paths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from asvsim.io import atomic_path  # noqa: E402
+
+DPI = 110
+
+
+def save(fig, path: Path) -> Path:
+    """Save ``fig`` as PNG at ``path`` atomically and close it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=DPI, format="png", bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def trajectory(ax, waypoints: np.ndarray, north: np.ndarray, east: np.ndarray, title: str = "") -> None:
+    """Plan (waypoints) and actual track on east/north axes, metres."""
+    ax.plot(waypoints[:, 1], waypoints[:, 0], "o--", color="0.55", ms=3, lw=1, label="plan")
+    ax.plot(east, north, "-", color="C0", lw=1.2, label="track")
+    ax.plot(east[:1], north[:1], "g^", label="start")
+    ax.set_xlabel("east [m]")
+    ax.set_ylabel("north [m]")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="best", fontsize=8)
+    ax.set_title(title)
+
+
+def mission_figures(result, fig_dir: Path) -> list[Path]:
+    """trajectory.png and tracking_errors.png for a :class:`~asvsim.mission.runner.MissionResult`."""
+    t, wp = result.table, result.track.waypoints
+    m = result.metrics
+    fig, ax = plt.subplots(figsize=(7, 6))
+    trajectory(ax, wp, t["north_m"], t["east_m"], f"{result.scenario.name}: {m['distance_m']:.0f} m, "
+               f"{m['duration_s']:.0f} s")
+    paths = [save(fig, fig_dir / "trajectory.png")]
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    a1.plot(t["time_s"], t["heading_error_deg"], lw=0.8)
+    a1.set_ylabel("heading error [deg]")
+    a1.set_title(f"heading RMSE {m['heading_rmse_deg']:.2f} deg, cross-track RMSE {m['cross_track_rmse_m']:.2f} m")
+    a2.plot(t["time_s"], t["cross_track_m"], lw=0.8, color="C1")
+    a2.set_ylabel("cross-track error [m]")
+    a2.set_xlabel("time [s]")
+    switches = t["time_s"][np.flatnonzero(np.diff(t["waypoint_index"]))]
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+        for s in switches:
+            a.axvline(s, color="0.8", lw=0.5, zorder=0)
+    paths.append(save(fig, fig_dir / "tracking_errors.png"))
+    return paths
