@@ -18,6 +18,7 @@ from pyproj import CRS, Transformer
 from asvsim.errors import MappingError
 
 WGS84 = CRS.from_epsg(4326)
+TANGENT_ITERATIONS = 4
 
 
 def utm_zone(lat_deg: float, lon_deg: float) -> tuple[int, bool]:
@@ -134,14 +135,22 @@ class LocalFrame:
         return np.asarray(n, float), np.asarray(e, float)
 
     def to_geodetic(
-        self, north_m: ArrayLike, east_m: ArrayLike, down_m: ArrayLike = 0.0
+        self, north_m: ArrayLike, east_m: ArrayLike, h_m: ArrayLike = 0.0
     ) -> tuple[NDArray, NDArray]:
-        """(lat_deg, lon_deg) of local NED offsets."""
+        """(lat_deg, lon_deg) of the points at height ``h_m`` whose local offsets are
+        (north_m, east_m): the exact inverse of :meth:`to_ned`.
+
+        The up coordinate of such a point in the tangent plane is solved for by fixed-point
+        iteration (the tangent plane departs from the ellipsoid by about d^2 / 2R).
+        """
         t = _transformer_pipeline(self._topo())
-        n, e, d = np.broadcast_arrays(
-            np.asarray(north_m, float), np.asarray(east_m, float), np.asarray(down_m, float)
+        n, e, h = np.broadcast_arrays(
+            np.asarray(north_m, float), np.asarray(east_m, float), np.asarray(h_m, float)
         )
-        lon, lat, _h = t.transform(e, n, -d, direction="INVERSE")
+        up = np.zeros(n.shape)
+        for _ in range(TANGENT_ITERATIONS):
+            lon, lat, hh = t.transform(e, n, up, direction="INVERSE")
+            up = up - (np.asarray(hh) - h)
         return np.asarray(lat, float), np.asarray(lon, float)
 
 

@@ -17,7 +17,11 @@ along the hull with the phase lag k cos(beta_r) x,
 with beta_r the wave direction relative to the bow, kappa = k cos(beta_r), h = L/2 and
 theta = omega t - k (x cos beta + y sin beta) + phi evaluated at the vessel's position (so
 encounter frequency comes out by itself). The mean second-order drift force pushes along the
-mean wave direction: F = sum_k 0.5 rho g zeta_k^2 (1 - e^(-2 k T)) (L |sin beta_r| + B |cos beta_r|).
+mean wave direction on both demihulls (beam b, draft T):
+F = 2 sum_k 0.5 rho g zeta_k^2 R_k^2 (L |sin beta_r| + b |cos beta_r|), with the reflected-energy
+fraction R_k^2 = s^3 / (1 + s^3) (1 - e^(-2 k T)), s = k b / 2: a slender section reflects
+little while its beam is small against the wavelength (the drift of a vertical cylinder grows
+as (k a)^3 in that limit, MacCamy-Fuchs), a wide one reflects all the energy above its draft.
 
 Wind: a mean speed and direction plus longitudinal gusts from a von Karman spectrum of
 turbulence intensity I_u and integral length L_u. Current: a mean velocity plus slow
@@ -100,6 +104,12 @@ def jonswap(omega: np.ndarray, hs: float, tp: float, gamma: float = JONSWAP_GAMM
     return shape * (hs**2 / 16.0) / m0
 
 
+def drift_reflection(k: np.ndarray, beam_m: float, draft_m: float) -> np.ndarray:
+    """Fraction of incident wave energy a demihull reflects (see module doc), 0..1."""
+    s3 = (0.5 * k * beam_m) ** 3
+    return s3 / (1.0 + s3) * (1.0 - np.exp(-2.0 * k * draft_m))
+
+
 @dataclass(frozen=True)
 class DisturbanceTables:
     """Per-vessel arrays for the kernels: scalars (N, NE), waves (N, K, NW), gusts, current."""
@@ -130,7 +140,7 @@ def draw_tables(env: Environment, vessel: VesselParams, coeffs: Coefficients,
     sc[E_MASS_X] = rn - coeffs.X_udot
     sc[E_MASS_Y] = rn - coeffs.Y_vdot
     sc[E_HALF_L] = 0.5 * vessel.length_m
-    sc[E_BEAM] = vessel.beam_m
+    sc[E_BEAM] = vessel.demihull_beam_m
     # waves
     if env.wave_height_m > 0 and env.wave_components > 0:
         K = env.wave_components
@@ -153,7 +163,7 @@ def draw_tables(env: Environment, vessel: VesselParams, coeffs: Coefficients,
             g * k * zeta * np.exp(-k * T / 2.0), omega, k, travel,
             rng.uniform(0.0, 2 * np.pi, K), zeta,
         ])
-        sc[E_DRIFT] = np.sum(0.5 * rho * g * zeta**2 * (1.0 - np.exp(-2.0 * k * T)))
+        sc[E_DRIFT] = np.sum(0.5 * rho * g * zeta**2 * drift_reflection(k, vessel.demihull_beam_m, T))
         sc[E_DRIFT_DIR] = env.wave_direction_rad + np.pi
     else:
         waves = np.zeros((0, NW))
@@ -238,7 +248,7 @@ def wave_load(t, north, east, psi, sc, waves):
         fn += sc[E_MASS_Y] / (2.0 * h) * a * sb * ct * mom
     if sc[E_DRIFT] > 0.0:
         br = sc[E_DRIFT_DIR] - psi
-        f = sc[E_DRIFT] * (2.0 * h * abs(math.sin(br)) + sc[E_BEAM] * abs(math.cos(br)))
+        f = 2.0 * sc[E_DRIFT] * (2.0 * h * abs(math.sin(br)) + sc[E_BEAM] * abs(math.cos(br)))
         fx += f * math.cos(br)
         fy += f * math.sin(br)
     return fx, fy, fn

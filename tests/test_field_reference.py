@@ -1,0 +1,227 @@
+"""Core-field models against their official test values, shapes, dates, errors and the CLI."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from asvsim.cli import main
+from asvsim.errors import FieldModelError
+from asvsim.field import MODELS, decimal_year, model_validity, reference_field
+from asvsim.frames import field_elements
+
+# Official NOAA/BGS test values, published with each release (WMMyyyytestvalues.pdf):
+# decimal year, height above the ellipsoid (km), geodetic lat, lon, X, Y, Z (nT).
+WMM2025_TEST_VALUES = [
+    (2025.0, 0.0, 80.0, 0.0, 6521.6, 145.9, 54791.5),
+    (2025.0, 0.0, 0.0, 120.0, 39677.8, -109.6, -10580.2),
+    (2025.0, 0.0, -80.0, 240.0, 6117.5, 15751.9, -52022.5),
+    (2025.0, 100.0, 80.0, 0.0, 6216.0, 92.4, 52598.8),
+    (2025.0, 100.0, 0.0, 120.0, 37688.6, -96.2, -10152.1),
+    (2025.0, 100.0, -80.0, 240.0, 5907.6, 14780.3, -49540.7),
+    (2027.5, 0.0, 80.0, 0.0, 6500.8, 294.5, 54869.4),
+    (2027.5, 0.0, 0.0, 120.0, 39701.6, -167.4, -10381.8),
+    (2027.5, 0.0, -80.0, 240.0, 6200.7, 15730.3, -51783.7),
+    (2027.5, 100.0, 80.0, 0.0, 6196.7, 233.8, 52670.5),
+    (2027.5, 100.0, 0.0, 120.0, 37711.5, -148.7, -9969.8),
+    (2027.5, 100.0, -80.0, 240.0, 5984.0, 14760.1, -49317.7),
+]
+WMM2020_TEST_VALUES = [
+    (2020.0, 0.0, 80.0, 0.0, 6570.4, -146.3, 54606.0),
+    (2020.0, 0.0, 0.0, 120.0, 39624.3, 109.9, -10932.5),
+    (2020.0, 100.0, -80.0, 240.0, 5744.9, 14799.5, -49969.4),
+    (2022.5, 0.0, 80.0, 0.0, 6529.9, 1.1, 54713.4),
+    (2022.5, 100.0, 0.0, 120.0, 37694.0, -35.3, -10362.0),
+    (2022.5, 0.0, -80.0, 240.0, 6016.5, 15776.7, -52251.6),
+]
+# WMM2015v2 (the 2019 out-of-cycle revision that replaced WMM2015).
+WMM2015_TEST_VALUES = [
+    (2015.0, 0.0, 80.0, 0.0, 6636.6, -451.9, 54408.9),
+    (2015.0, 100.0, 0.0, 120.0, 37538.1, 351.1, -10751.1),
+    (2017.5, 0.0, -80.0, 240.0, 5864.6, 15764.1, -52706.1),
+    (2017.5, 100.0, 80.0, 0.0, 6294.3, -331.1, 52337.8),
+]
+# The published values are rounded to 0.1 nT.
+WMM_TOL_NT = 0.1
+
+# IGRF-14 synthesis values of the IAGA reference program igrf14syn (geodetic input):
+# decimal year, height (km), colatitude (deg), east longitude (deg), X, Y, Z (nT).
+IGRF14_TEST_VALUES = [
+    (2012.2, 77.18, 4.81, 190.69, 750.03774, 394.68103, 55395.16588),
+    (1990.6, 34.18, 34.51, 24.06, 16779.17251, 1244.60056, 46474.73203),
+    (2022.1, 829.10, 46.47, 114.85, 17590.40262, -1731.07191, 33147.28408),
+    (2027.9, 139.86, 45.06, 138.29, 23759.41728, -4335.97718, 42511.80742),
+    (1923.1, 28.67, 44.61, 28.77, 22141.72136, -93.49024, 39125.76146),
+]
+# Dates there are decimal years; converting to calendar dates costs a few hundredths of nT.
+IGRF_TOL_NT = 0.3
+
+
+@pytest.mark.parametrize(
+    ("model", "rows"),
+    [
+        ("WMM2025", WMM2025_TEST_VALUES),
+        ("WMM2020", WMM2020_TEST_VALUES),
+        ("WMM2015", WMM2015_TEST_VALUES),
+    ],
+)
+def test_wmm_official_test_values(model, rows):
+    for year, h_km, lat, lon, x, y, z in rows:
+        b = reference_field(lat, lon, h_km * 1000.0, year, model=model)
+        np.testing.assert_allclose(
+            b, [x, y, z], atol=WMM_TOL_NT, err_msg=f"{model} {year} {lat} {lon}"
+        )
+
+
+def test_wmm2025_test_value_at_altitude_vectorised():
+    # WMM2025_TestValues.txt: 2025.0, 65 km, 43 N, 93 E, and the table above, in one call.
+    rows = WMM2025_TEST_VALUES[:6]
+    lat = [r[2] for r in rows] + [43.0]
+    lon = [r[3] for r in rows] + [93.0]
+    alt = [r[1] * 1000.0 for r in rows] + [65e3]
+    b = reference_field(lat, lon, alt, 2025.0)
+    want = np.array([r[4:] for r in rows] + [(24299.852822, 210.517066, 50037.923998)])
+    assert b.shape == (7, 3)
+    np.testing.assert_allclose(b, want, atol=WMM_TOL_NT)
+
+
+def test_igrf_against_reference_program():
+    for year, h_km, colat, lon, x, y, z in IGRF14_TEST_VALUES:
+        b = reference_field(90.0 - colat, lon, h_km * 1000.0, year, model="IGRF")
+        np.testing.assert_allclose(b, [x, y, z], atol=IGRF_TOL_NT, err_msg=f"IGRF {year}")
+
+
+def test_igrf_and_wmm_agree_to_model_accuracy():
+    # Two independent models of the same core field: a few hundred nT at most.
+    lat, lon = np.array([35.3, -33.9, 60.4, 0.0]), np.array([126.8, 151.2, 5.3, -30.0])
+    a = reference_field(lat, lon, 0.0, dt.date(2026, 3, 1), "WMM2025")
+    b = reference_field(lat, lon, 0.0, dt.date(2026, 3, 1), "IGRF")
+    assert np.max(np.abs(a - b)) < 300.0
+
+
+def test_shapes():
+    assert reference_field(35.0, 127.0, 0.0, 2026.0).shape == (3,)
+    assert reference_field([35.0], [127.0], 0.0, 2026.0).shape == (1, 3)
+    assert reference_field(np.full(4, 35.0), 127.0, [0, 10, 20, 30], 2026.0).shape == (4, 3)
+    assert reference_field([35.0, 36.0], [127.0, 128.0], 0.0, 2026.0, model="IGRF").shape == (2, 3)
+    assert reference_field(35.0, 127.0, 0.0, 2026.0, model="IGRF").shape == (3,)
+
+
+def test_date_forms_agree():
+    ref = reference_field(35.0, 127.0, 0.0, decimal_year(dt.date(2026, 7, 2)))
+    for d in (dt.date(2026, 7, 2), dt.datetime(2026, 7, 2), "2026-07-02", "2026-07-02T00:00:00"):
+        np.testing.assert_array_equal(reference_field(35.0, 127.0, 0.0, d), ref)
+    assert decimal_year(dt.date(2020, 7, 2)) == pytest.approx(2020.5)  # leap year: day 183 of 366
+    assert decimal_year(dt.datetime(2025, 1, 1, 12)) == pytest.approx(2025.0 + 0.5 / 365)
+    assert decimal_year("2025.25") == 2025.25
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_out_of_validity_raises_one_line_naming_range(model):
+    lo, hi = model_validity(model)
+    with pytest.raises(FieldModelError) as exc:
+        reference_field(35.0, 127.0, 0.0, hi + 1.0, model=model)
+    msg = str(exc.value)
+    assert model in msg and f"{lo:.1f}" in msg and f"{hi:.1f}" in msg and f"{hi + 1:.4f}" in msg
+    assert "\n" not in msg
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_extrapolation_on_request(model):
+    lo, hi = model_validity(model)
+    inside = reference_field(35.0, 127.0, 0.0, hi, model=model)
+    outside = reference_field(35.0, 127.0, 0.0, hi + 0.5, model=model, allow_extrapolation=True)
+    assert np.all(np.isfinite(outside))
+    # half a year of secular variation: well under 100 nT anywhere
+    assert 0.0 < np.max(np.abs(outside - inside)) < 100.0
+
+
+def test_bad_model_and_positions():
+    with pytest.raises(FieldModelError, match="allowed: WMM2015, WMM2020, WMM2025, IGRF"):
+        reference_field(35.0, 127.0, 0.0, 2026.0, model="WMM2010")
+    with pytest.raises(FieldModelError, match="lat_deg"):
+        reference_field(95.0, 127.0, 0.0, 2026.0)
+    with pytest.raises(FieldModelError, match="alt_m"):
+        reference_field(35.0, 127.0, -5000.0, 2026.0)
+    with pytest.raises(FieldModelError, match="finite"):
+        reference_field(np.nan, 127.0, 0.0, 2026.0)
+    with pytest.raises(FieldModelError, match="date"):
+        reference_field(35.0, 127.0, 0.0, "next tuesday")
+    with pytest.raises(FieldModelError, match="needs a date"):
+        reference_field(35.0, 127.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    lat=st.floats(-89.0, 89.0),
+    lon=st.floats(-180.0, 179.9),
+    year=st.floats(2025.0, 2030.0),
+)
+def test_property_field_physical_and_longitude_periodic(lat, lon, year):
+    b = reference_field(lat, lon, 0.0, year)
+    f = float(np.linalg.norm(b))
+    assert 20_000.0 < f < 70_000.0  # the main field at the surface is 22-67 uT
+    np.testing.assert_allclose(reference_field(lat, lon + 360.0, 0.0, year), b, atol=1e-6)
+    # the vertical component points down in the north magnetic hemisphere, up in the south
+    if lat > 60.0:
+        assert b[2] > 0
+    if lat < -60.0:
+        assert b[2] < 0
+
+
+def test_cli_prints_elements(capsys):
+    assert main(["field", "--lat", "80", "--lon", "0", "--date", "2025-01-01"]) == 0
+    out = capsys.readouterr().out.strip().splitlines()
+    values = dict(line.split(" = ") for line in out)
+    assert list(values) == ["X_nT", "Y_nT", "Z_nT", "H_nT", "F_nT", "D_deg", "I_deg"]
+    el = field_elements(reference_field(80.0, 0.0, 0.0, dt.date(2025, 1, 1)))
+    assert float(values["X_nT"]) == pytest.approx(6521.6, abs=0.05)
+    assert float(values["F_nT"]) == pytest.approx(float(el["F"]), abs=0.05)
+    assert float(values["D_deg"]) == pytest.approx(np.degrees(el["D"]), abs=1e-3)
+    assert float(values["I_deg"]) == pytest.approx(np.degrees(el["I"]), abs=1e-3)
+
+
+def test_cli_model_and_altitude(capsys):
+    assert (
+        main(
+            [
+                "field",
+                "--lat",
+                "-33.9",
+                "--lon",
+                "151.2",
+                "--alt-m",
+                "100",
+                "--date",
+                "1990-06-01",
+                "--model",
+                "IGRF",
+            ]
+        )
+        == 0
+    )
+    values = dict(line.split(" = ") for line in capsys.readouterr().out.strip().splitlines())
+    b = reference_field(-33.9, 151.2, 100.0, dt.date(1990, 6, 1), "IGRF")
+    assert float(values["Z_nT"]) == pytest.approx(b[2], abs=0.05)
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--lat", "abc", "--lon", "0", "--date", "2025-01-01"], "--lat"),
+        (["--lat", "10", "--lon", "0", "--date", "2025-02-30"], "date"),
+        (["--lat", "10", "--lon", "0", "--date", "2031-01-01"], "WMM2025"),
+        (["--lat", "10", "--lon", "0", "--date", "2025-01-01", "--model", "XYZ"], "allowed"),
+        (["--lat", "100", "--lon", "0", "--date", "2025-01-01"], "lat_deg"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(capsys, argv, needle):
+    assert main(["field", *argv]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == ""
+    lines = cap.err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0]
