@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from asvsim.control.laws import allocate, heading_pd, speed_pi
 from asvsim.guidance.laws import G_SPEED, S_CT, S_DONE, S_K, S_PSI_D, S_PSI_E, guidance_tick
@@ -32,7 +32,7 @@ RECORD_NAMES = (
 )  # fmt: skip
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
                     step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
     """Advance every vessel by ``n_steps`` steps of ``dt`` seconds, in place.
@@ -55,10 +55,10 @@ def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
         Number of vessels still running.
     """
     n_vessels = x.shape[0]
-    k4 = np.empty((4, NX))
-    tmp = np.empty(NX)
     running = 0
-    for i in range(n_vessels):
+    for i in prange(n_vessels):  # vessels are independent: any thread order gives the same result
+        k4 = np.empty((4, NX))
+        tmp = np.empty(NX)
         xi = x[i]
         for j in range(n_steps):
             step = step0 + j
@@ -112,6 +112,5 @@ def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
             wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sc[i], waves[i])
             wind_n, wind_e = wind_velocity(t, sc[i], gusts[i])
             rk4_step(xi, pv[i], dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
-        if gs[i, S_DONE] == 0.0:
-            running += 1
+        running += 1 if gs[i, S_DONE] == 0.0 else 0
     return running

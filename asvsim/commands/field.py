@@ -1,0 +1,66 @@
+"""``asvsim field``: the core-field model's elements at a position and date."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from asvsim.errors import FieldModelError
+from asvsim.field.reference import MODELS, reference_field
+from asvsim.frames import field_elements
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register ``asvsim field``."""
+    p = subparsers.add_parser(
+        "field",
+        help="print the reference (core) field X, Y, Z, H, F and D, I at a position and date",
+        description=(
+            "Evaluate a core-field model (WMM or IGRF) at a WGS84 position and print X, Y, Z, "
+            "H, F in nT and D, I in degrees, one per line ('X_nT = ...'). X north, Y east, "
+            "Z down; D east of true north; I positive down."
+        ),
+    )
+    # Values are parsed in run() so that bad input gives the one-line AsvsimError.
+    p.add_argument("--lat", required=True, metavar="DEG", help="geodetic latitude, degrees north")
+    p.add_argument("--lon", required=True, metavar="DEG", help="longitude, degrees east")
+    p.add_argument("--alt-m", default="0", metavar="M", help="height above the WGS84 ellipsoid (m)")
+    p.add_argument("--date", required=True, metavar="YYYY-MM-DD", help="date (or a decimal year)")
+    p.add_argument(
+        "--model",
+        default="WMM2025",
+        metavar="NAME",
+        help=f"one of {', '.join(MODELS)} (default WMM2025)",
+    )
+    p.add_argument(
+        "--allow-extrapolation", action="store_true", help="evaluate outside the model's validity"
+    )
+    return p
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise FieldModelError(f"{option} {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise FieldModelError(f"{option} {text!r} is not finite")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the field elements; raise FieldModelError on bad input."""
+    b = reference_field(
+        _number(args.lat, "--lat"),
+        _number(args.lon, "--lon"),
+        _number(args.alt_m, "--alt-m"),
+        args.date,
+        args.model,
+        allow_extrapolation=args.allow_extrapolation,
+    )
+    el = field_elements(b)
+    for name in ("X", "Y", "Z", "H", "F"):
+        print(f"{name}_nT = {float(el[name]):.1f}")
+    for name in ("D", "I"):
+        print(f"{name}_deg = {math.degrees(float(el[name])):.3f}")
+    return 0
