@@ -58,3 +58,36 @@ def mission_figures(result, fig_dir: Path) -> list[Path]:
             a.axvline(s, color="0.8", lw=0.5, zorder=0)
     paths.append(save(fig, fig_dir / "tracking_errors.png"))
     return paths
+
+
+def magnetometer_figures(log: dict, fig_dir: Path) -> list[Path]:
+    """mag_components.png (raw components against time) and mag_body_scatter.png (raw
+    readings in the sensor's body axes: 3-D scatter and the three projections)."""
+    t = log["time_s"]
+    m = np.column_stack([log["mag_x_nT"], log["mag_y_nT"], log["mag_z_nT"]])
+    fig, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, "xyz", strict=True)):
+        ax.plot(t, m[:, k], lw=0.6)
+        ax.set_ylabel(f"raw {name} [nT]")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title("raw magnetometer components (body axes)")
+    paths = [save(fig, fig_dir / "mag_components.png")]
+    step = max(1, len(t) // 4000)
+    s = m[::step]
+    fig = plt.figure(figsize=(11, 8))
+    ax3 = fig.add_subplot(2, 2, 1, projection="3d")
+    ax3.scatter(s[:, 0], s[:, 1], s[:, 2], s=1, c=t[::step], cmap="viridis")
+    ax3.set_xlabel("x [nT]")
+    ax3.set_ylabel("y [nT]")
+    ax3.set_zlabel("z [nT]")
+    for pos, (i, j) in zip((2, 3, 4), ((0, 1), (0, 2), (1, 2)), strict=True):
+        ax = fig.add_subplot(2, 2, pos)
+        ax.scatter(s[:, i], s[:, j], s=1, c=t[::step], cmap="viridis")
+        ax.set_xlabel(f"{'xyz'[i]} [nT]")
+        ax.set_ylabel(f"{'xyz'[j]} [nT]")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+    fig.suptitle("raw readings in the body frame")
+    paths.append(save(fig, fig_dir / "mag_body_scatter.png"))
+    return paths

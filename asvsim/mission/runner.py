@@ -84,7 +84,13 @@ def run_mission(scenario: Scenario, seed: int | None = None, progress=None) -> M
     metrics["completed"] = track.completed
     metrics["seed"] = track.seed
     metrics["scenario"] = scenario.name
-    return MissionResult(scenario, track, table, metrics)
+    result = MissionResult(scenario, track, table, metrics)
+    if scenario.cfg["world"]:
+        from asvsim.mission.survey import build_survey
+
+        result.extras["survey"] = build_survey(scenario, table, track.seed)
+        metrics["magnetometer_samples"] = len(result.extras["survey"].log["time_s"])
+    return result
 
 
 def write_outputs(result: MissionResult, out_dir: str | Path, figures: bool = True) -> list[Path]:
@@ -97,4 +103,8 @@ def write_outputs(result: MissionResult, out_dir: str | Path, figures: bool = Tr
         from asvsim import plots
 
         written += plots.mission_figures(result, out / "figures")
+    if "survey" in result.extras:
+        from asvsim.mission.survey import write_survey
+
+        written += write_survey(result.extras["survey"], out, figures)
     return written

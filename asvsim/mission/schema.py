@@ -245,7 +245,7 @@ def schema_markdown() -> str:
         "",
         "This page is generated from `asvsim/mission/schema.py` (`python -m asvsim.mission.schema`);",
         "a test checks that it is up to date. The tables `[world]`, `[sensors.*]` and `[navigation]`",
-        "are documented in docs/field.md, docs/sensors.md and docs/navigation.md.",
+        "are documented in docs/field.md and docs/sensors.md (which also covers `[navigation]`).",
         "",
     ]
     for table, keys in SCHEMA.items():

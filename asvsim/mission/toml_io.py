@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import datetime
 import math
 from typing import Any
 
@@ -25,6 +26,8 @@ def _value(v: Any) -> str:
         return repr(v)
     if isinstance(v, str):
         return '"' + "".join(_ESCAPES.get(ch, ch if ch.isprintable() else _unicode_escape(ch)) for ch in v) + '"'
+    if isinstance(v, (datetime.date, datetime.time)):
+        return v.isoformat()
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")

@@ -1,0 +1,181 @@
+"""Turn a simulated track into a magnetometer survey: log.csv, truth.csv, truth.json, grid.
+
+The magnetometer samples the true field of the :class:`~asvsim.field.MagneticWorld` at its
+own position (the vessel position plus the mounting lever arm rotated by the true attitude,
+at its mounting depth), through the distortion model of :mod:`asvsim.sensors.magnetometer`
+with the thruster currents of the run. The log records what the vehicle's own sensors say:
+attitude from the FOG model (noise and bias), position from the GNSS model (noise; dropouts
+bridged by interpolation, as a logger would). truth.csv holds the true field at the sensor for
+the same rows and times; truth.json the true distortion, sensor and world parameters.
+
+A survey is made when the scenario has a ``[world]`` table (its keys: docs/field.md; sensor
+keys: docs/sensors.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from asvsim.errors import ScenarioError
+from asvsim.field import MagneticWorld
+from asvsim.field.world import write_truth_grid
+from asvsim.frames import euler_to_dcm, field_elements, wrap_angle
+from asvsim.geo import UTMProjection
+from asvsim.io import write_json
+from asvsim.mission.surveylog import write_table
+from asvsim.rng import stream
+from asvsim.sensors import (
+    AttitudeSensorParams, GNSSParams, MagnetometerParams, calibration_truth, measure_attitude,
+    measure_gnss, measure_magnetometer,
+)  # fmt: skip
+
+GRID_MARGIN_M = 20.0
+GRID_RESOLUTION_M = 2.0
+MAX_GRID_CELLS = 250_000
+
+
+@dataclass
+class Survey:
+    """A simulated survey: the log and truth tables plus the objects that made them."""
+
+    log: dict[str, np.ndarray]
+    truth: dict[str, np.ndarray]
+    truth_params: dict
+    world: MagneticWorld
+    sensor_down_m: float
+
+
+def _sensor_table(scenario, name: str) -> dict:
+    sensors = scenario.cfg["sensors"]
+    unknown = sorted(set(sensors) - {"magnetometer", "attitude", "gnss"})
+    if unknown:
+        raise ScenarioError(f"{scenario.where}: unknown table [sensors.{unknown[0]}]; allowed: magnetometer, attitude, gnss")
+    table = sensors.get(name, {})
+    if not isinstance(table, dict):
+        raise ScenarioError(f"{scenario.where}: [sensors.{name}] must be a table")
+    return table
+
+
+def _resample(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return np.interp(t_new, t, y)
+
+
+def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
+    """Simulate the magnetometer, FOG and GNSS along a track table (see module doc).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    table : dict
+        The track.csv columns of the run (:func:`asvsim.mission.runner.track_table`).
+    seed : int
+        The run's seed (each sensor has its own stream).
+    """
+    where = scenario.where
+    world = MagneticWorld.from_config(scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"),
+                                      where=f"{where}: world")
+    mag = MagnetometerParams.from_config(_sensor_table(scenario, "magnetometer"), stream(seed, 0, "magnetometer"),
+                                         section=f"{where}: sensors.magnetometer")
+    att = AttitudeSensorParams.from_config(_sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"),
+                                           section=f"{where}: sensors.attitude")
+    gnss = GNSSParams.from_config(_sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"),
+                                  section=f"{where}: sensors.gnss")
+    t_track = table["time_s"]
+    t = np.arange(t_track[0], t_track[-1] + 1e-9, 1.0 / mag.rate_Hz)
+    yaw_unwrapped = np.unwrap(np.radians(table["yaw_deg"]))
+    roll = np.radians(_resample(t, t_track, table["roll_deg"]))
+    pitch = np.radians(_resample(t, t_track, table["pitch_deg"]))
+    yaw = _resample(t, t_track, yaw_unwrapped)
+    north = _resample(t, t_track, table["north_m"])
+    east = _resample(t, t_track, table["east_m"])
+    currents = np.column_stack([_resample(t, t_track, table[c]) for c in ("current_port_A", "current_stbd_A")])
+    thrusts = [_resample(t, t_track, table[c]) for c in ("thrust_port_N", "thrust_stbd_N")]
+    R_nb = euler_to_dcm(roll, pitch, yaw)
+    sensor = np.column_stack([north, east, np.zeros_like(t)]) + R_nb @ mag.lever_arm_m
+    B = world.field_ned(sensor, t)
+    raw = measure_magnetometer(mag, R_nb, B, currents if mag.n_currents else None, t, stream(seed, 0, "magnetometer"))
+    euler_meas = measure_attitude(att, np.column_stack([roll, pitch, yaw]), stream(seed, 0, "attitude"), t)
+    at_sensor = dataclasses.replace(gnss, antenna_offset_m=np.zeros(3))  # position of the sensor itself
+    gn, ge, valid = measure_gnss(at_sensor,
+                                 sensor[:, 0], sensor[:, 1], yaw, t, stream(seed, 0, "gnss"))
+    if not np.any(valid):
+        raise ScenarioError(f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s")
+    gn = np.interp(t, t[valid], gn[valid])
+    ge = np.interp(t, t[valid], ge[valid])
+    lat, lon = scenario.frame.to_geodetic(gn, ge)
+    el = field_elements(B)
+    log = {
+        "time_s": t,
+        "lat_deg": lat,
+        "lon_deg": lon,
+        "roll_deg": np.degrees(euler_meas[:, 0]),
+        "pitch_deg": np.degrees(euler_meas[:, 1]),
+        "yaw_deg": np.degrees(np.asarray(wrap_angle(euler_meas[:, 2]))) % 360.0,
+        "mag_x_nT": raw[:, 0],
+        "mag_y_nT": raw[:, 1],
+        "mag_z_nT": raw[:, 2],
+        "current_port_A": currents[:, 0],
+        "current_stbd_A": currents[:, 1],
+        "thrust_port_N": thrusts[0],
+        "thrust_stbd_N": thrusts[1],
+        "depth_m": sensor[:, 2],
+        "gnss_valid": valid.astype(np.int64),
+    }
+    truth = {
+        "time_s": t,
+        "mag_n_nT": B[:, 0],
+        "mag_e_nT": B[:, 1],
+        "mag_d_nT": B[:, 2],
+        "F_nT": el["F"],
+        "D_deg": np.degrees(el["D"]),
+        "I_deg": np.degrees(el["I"]),
+        "north_m": sensor[:, 0],
+        "east_m": sensor[:, 1],
+        "down_m": sensor[:, 2],
+        "roll_deg": np.degrees(roll),
+        "pitch_deg": np.degrees(pitch),
+        "yaw_deg": np.degrees(np.asarray(wrap_angle(yaw))) % 360.0,
+    }
+    params = {
+        "magnetometer": mag.to_dict(),
+        "attitude": att.to_dict(),
+        "gnss": gnss.to_dict(),
+        "world": world.to_dict(),
+        "calibration_truth": calibration_truth(mag),
+        "reference_ned_nT": world.core_ned,
+        "seed": seed,
+    }
+    return Survey(log, truth, params, world, float(np.median(sensor[:, 2])))
+
+
+def survey_grid(survey: Survey, resolution_m: float = GRID_RESOLUTION_M):
+    """The truth grid over the surveyed area (track bounding box plus a margin) at sensor depth."""
+    utm = UTMProjection.for_points(survey.log["lat_deg"], survey.log["lon_deg"])
+    e, n = utm.forward(survey.log["lat_deg"], survey.log["lon_deg"])
+    res = resolution_m
+    while True:
+        ge = np.arange(np.floor((e.min() - GRID_MARGIN_M) / res) * res, e.max() + GRID_MARGIN_M + res, res)
+        gn = np.arange(np.floor((n.min() - GRID_MARGIN_M) / res) * res, n.max() + GRID_MARGIN_M + res, res)
+        if ge.size * gn.size <= MAX_GRID_CELLS:
+            break
+        res *= 2.0
+    return survey.world.truth_grid(ge, gn, utm, survey.sensor_down_m)
+
+
+def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> list[Path]:
+    """Write log.csv, truth.csv, truth.json, truth_grid.nc and the magnetometer figures."""
+    out = Path(out_dir)
+    write_table(out / "log.csv", survey.log)
+    write_table(out / "truth.csv", survey.truth)
+    write_json(out / "truth.json", survey.truth_params)
+    write_truth_grid(survey_grid(survey), out / "truth_grid.nc")
+    paths = [out / f for f in ("log.csv", "truth.csv", "truth.json", "truth_grid.nc")]
+    if figures:
+        from asvsim import plots
+
+        paths += plots.magnetometer_figures(survey.log, out / "figures")
+    return paths
