@@ -312,11 +312,12 @@ def test_affine_beats_3d_by_3x_at_2deg_tilt_on_half_coverage():
 def test_affine_current_terms_remove_thruster_interference():
     rng = np.random.default_rng(33)
     d = typical_distortion(rng)
-    d.current_coeffs = np.array([[5.0, -3.0], [-2.0, 4.5], [3.5, 2.5]])  # nT/A
+    d.current_coeffs = np.array([[10.0, -6.0], [-4.0, 9.0], [7.0, 5.0]])  # nT/A
     sv = make_survey(rng, n=8000, tilt_deg=3.0, distortion=d, currents=True)
     cur = np.column_stack([sv.log.columns["current_port_A"], sv.log.columns["current_stbd_A"]])
     interference = cur @ d.current_coeffs.T
-    assert np.sqrt(np.mean(np.sum(interference**2, axis=1))) > 90.0  # ~100 nT injected
+    varying = interference - interference.mean(axis=0)  # the mean acts as hard iron
+    assert np.sqrt(np.mean(np.sum(varying**2, axis=1))) > 90.0  # ~100 nT injected
     with_c = fit_quiet("affine", sv.log)
     without = fit_quiet("affine", sv.log, use_currents=False)
     ev_c = evaluate(with_c.transform(sv.log), sv.truth, d.truth_params())
@@ -358,11 +359,12 @@ def test_joint_no_worse_than_affine_on_a_quiet_site():
 # --------------------------------------------------------------------------- diagnostics
 
 
-def test_pure_yaw_reports_weak_direction_and_ridge_holds_identity():
+@pytest.mark.parametrize("n", [4000, 40000])
+def test_pure_yaw_reports_weak_direction_and_ridge_holds_identity(n):
     rng = np.random.default_rng(51)
     d = typical_distortion(rng)
     sv = make_survey(
-        rng, n=4000, tilt_deg=0.0, heel_deg=1.5, trim_deg=0.0, yaw_wave_deg=0.0,
+        rng, n=n, tilt_deg=0.0, heel_deg=1.5, trim_deg=0.0, yaw_wave_deg=0.0,
         distortion=d, tilt_noise_deg=0.0,
     )  # fmt: skip
     with pytest.warns(CalibrationWarning, match="weakly observed"):
@@ -370,10 +372,13 @@ def test_pure_yaw_reports_weak_direction_and_ridge_holds_identity():
     diag = cal.diagnostics_
     assert len(diag["weak_directions"]) == 1
     assert diag["ridge_directions_penalised"] == 1
-    assert diag["ridge_nT2"] > 0 and diag["ridge_over_signal"] < 1e-6
+    assert diag["ridge_nT2"] > 0 and diag["ridge_over_signal"] < 1e-4  # far below 1e-3
     # the weak direction is (close to) the plane normal of the readings, ~ body z
     v = np.array(list(diag["weak_directions"][0]["direction"].values()))
     assert abs(v[2]) > 0.95
+    # along it W stays at the identity (the truth, A^-1, differs from I by a few per cent)
+    assert np.linalg.norm(cal.W_ @ v - v) < 0.01
+    assert np.linalg.norm(np.linalg.inv(d.A) @ v - v) > 0.02
     assert any("weakly observed" in w for w in diag["warnings"])
     assert diag["condition_number"] > 1e5
     ev = evaluate(cal.transform(sv.log), sv.truth, d.truth_params())

@@ -192,3 +192,19 @@ def test_presets_are_physical(name):
     assert 0.3 < co.roll_period_s < 5
     yaw_T = (co.Iz - co.N_rdot) / -co.N_r
     assert 0.3 < yaw_T < 10
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-1.5, 1.5), st.floats(-0.5, 0.5), st.floats(-0.5, 0.5))
+def test_body_acceleration_jacobian_matches_finite_differences(u, v, r):
+    from asvsim.vessel.model import body_acceleration, body_acceleration_jacobian
+
+    J = body_acceleration_jacobian(u, v, r, PV)
+    h = 1e-6
+    for j in range(3):
+        dp = np.array([u, v, r])
+        dm = dp.copy()
+        dp[j] += h
+        dm[j] -= h
+        col = (np.array(body_acceleration(*dp, 10.0, -3.0, 5.0, PV)) - np.array(body_acceleration(*dm, 10.0, -3.0, 5.0, PV))) / (2 * h)
+        assert np.allclose(J[:, j], col, rtol=1e-4, atol=1e-7)

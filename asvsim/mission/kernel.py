@@ -32,10 +32,78 @@ RECORD_NAMES = (
 )  # fmt: skip
 
 
-@njit(cache=True, parallel=True)
+PARALLEL_MIN_VESSELS = 64  # below this, waking the thread pool costs more than it saves
+
+
+@njit(cache=True)
+def vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
+                 step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
+    """Advance vessel ``i`` by ``n_steps`` steps (arguments as :func:`run_closed_loop`).
+
+    Returns 1 while the vessel still has waypoints to reach, else 0.
+    """
+    k4 = np.empty((4, NX))
+    tmp = np.empty(NX)
+    xi = x[i]
+    for j in range(n_steps):
+        step = step0 + j
+        done = gs[i, S_DONE] > 0.0
+        if done and stop_when_done:
+            break
+        t = step * dt
+        psi = xi[X_PSI]
+        c, s = math.cos(psi), math.sin(psi)
+        cur_n, cur_e = current_velocity(t, sc[i], current[i])
+        u_g = xi[X_U] + c * cur_n + s * cur_e
+        v_g = xi[X_V] - s * cur_n + c * cur_e
+        if use_nav:
+            en, ee, epsi, eu, er = nav[i, 0], nav[i, 1], nav[i, 2], nav[i, 3], nav[i, 5]
+        else:
+            en, ee, epsi, eu, er = xi[X_N], xi[X_E], psi, u_g, xi[X_R]
+        cmd_p = 0.0
+        cmd_s = 0.0
+        if not done:
+            psi_d = guidance_tick(gs[i], gp[i], wp[i], n_wp[i], en, ee, epsi, dt)
+            if gs[i, S_DONE] == 0.0:
+                n_cmd = heading_pd(psi_d, epsi, er, cp[i])
+                x_cmd = speed_pi(gp[i, G_SPEED], eu, cp[i], cs[i], dt)
+                cmd_p, cmd_s = allocate(x_cmd, n_cmd, eu, pv[i])
+        if record_every > 0 and step % record_every == 0 and n_rec[i] < rec.shape[1]:
+            r = rec[i, n_rec[i]]
+            u_r = xi[X_U]
+            r[R_T] = t
+            r[R_N] = xi[X_N]
+            r[R_E] = xi[X_E]
+            r[R_PSI] = psi
+            r[R_UG] = u_g
+            r[R_VG] = v_g
+            r[R_R] = xi[X_R]
+            r[R_UR] = u_r
+            r[R_VR] = xi[X_V]
+            r[R_TP] = thrust_N(xi[X_CP], u_r, pv[i])
+            r[R_TS] = thrust_N(xi[X_CS], u_r, pv[i])
+            r[R_IP] = current_A(xi[X_CP], u_r, pv[i])
+            r[R_IS] = current_A(xi[X_CS], u_r, pv[i])
+            r[R_PSI_E] = gs[i, S_PSI_E]
+            r[R_CT] = gs[i, S_CT]
+            r[R_K] = gs[i, S_K]
+            r[R_CMD_P] = cmd_p
+            r[R_CMD_S] = cmd_s
+            r[R_EJ] = xi[X_EJ]
+            r[R_PSI_D] = gs[i, S_PSI_D]
+            r[R_CUR_N] = cur_n
+            r[R_CUR_E] = cur_e
+            n_rec[i] += 1
+        wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sc[i], waves[i])
+        wind_n, wind_e = wind_velocity(t, sc[i], gusts[i])
+        rk4_step(xi, pv[i], dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
+    return 1 if gs[i, S_DONE] == 0.0 else 0
+
+
+@njit(cache=True)
 def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
                     step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
-    """Advance every vessel by ``n_steps`` steps of ``dt`` seconds, in place.
+    """Advance every vessel by ``n_steps`` steps of ``dt`` seconds, in place (one thread).
 
     Parameters
     ----------
@@ -54,63 +122,22 @@ def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
     int
         Number of vessels still running.
     """
-    n_vessels = x.shape[0]
     running = 0
-    for i in prange(n_vessels):  # vessels are independent: any thread order gives the same result
-        k4 = np.empty((4, NX))
-        tmp = np.empty(NX)
-        xi = x[i]
-        for j in range(n_steps):
-            step = step0 + j
-            done = gs[i, S_DONE] > 0.0
-            if done and stop_when_done:
-                break
-            t = step * dt
-            psi = xi[X_PSI]
-            c, s = math.cos(psi), math.sin(psi)
-            cur_n, cur_e = current_velocity(t, sc[i], current[i])
-            u_g = xi[X_U] + c * cur_n + s * cur_e
-            v_g = xi[X_V] - s * cur_n + c * cur_e
-            if use_nav:
-                en, ee, epsi, eu, er = nav[i, 0], nav[i, 1], nav[i, 2], nav[i, 3], nav[i, 5]
-            else:
-                en, ee, epsi, eu, er = xi[X_N], xi[X_E], psi, u_g, xi[X_R]
-            cmd_p = 0.0
-            cmd_s = 0.0
-            if not done:
-                psi_d = guidance_tick(gs[i], gp[i], wp[i], n_wp[i], en, ee, epsi, dt)
-                if gs[i, S_DONE] == 0.0:
-                    n_cmd = heading_pd(psi_d, epsi, er, cp[i])
-                    x_cmd = speed_pi(gp[i, G_SPEED], eu, cp[i], cs[i], dt)
-                    cmd_p, cmd_s = allocate(x_cmd, n_cmd, eu, pv[i])
-            if record_every > 0 and step % record_every == 0 and n_rec[i] < rec.shape[1]:
-                r = rec[i, n_rec[i]]
-                u_r = xi[X_U]
-                r[R_T] = t
-                r[R_N] = xi[X_N]
-                r[R_E] = xi[X_E]
-                r[R_PSI] = psi
-                r[R_UG] = u_g
-                r[R_VG] = v_g
-                r[R_R] = xi[X_R]
-                r[R_UR] = u_r
-                r[R_VR] = xi[X_V]
-                r[R_TP] = thrust_N(xi[X_CP], u_r, pv[i])
-                r[R_TS] = thrust_N(xi[X_CS], u_r, pv[i])
-                r[R_IP] = current_A(xi[X_CP], u_r, pv[i])
-                r[R_IS] = current_A(xi[X_CS], u_r, pv[i])
-                r[R_PSI_E] = gs[i, S_PSI_E]
-                r[R_CT] = gs[i, S_CT]
-                r[R_K] = gs[i, S_K]
-                r[R_CMD_P] = cmd_p
-                r[R_CMD_S] = cmd_s
-                r[R_EJ] = xi[X_EJ]
-                r[R_PSI_D] = gs[i, S_PSI_D]
-                r[R_CUR_N] = cur_n
-                r[R_CUR_E] = cur_e
-                n_rec[i] += 1
-            wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sc[i], waves[i])
-            wind_n, wind_e = wind_velocity(t, sc[i], gusts[i])
-            rk4_step(xi, pv[i], dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
-        running += 1 if gs[i, S_DONE] == 0.0 else 0
+    for i in range(x.shape[0]):
+        running += vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
+                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done)  # fmt: skip
+    return running
+
+
+@njit(cache=True, parallel=True)
+def run_closed_loop_parallel(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
+                             step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
+    """:func:`run_closed_loop` with the vessels spread over threads (for large batches).
+
+    Vessels are independent, so any thread order gives the same result bit for bit.
+    """
+    running = 0
+    for i in prange(x.shape[0]):
+        running += vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
+                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done)  # fmt: skip
     return running

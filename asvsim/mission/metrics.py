@@ -46,3 +46,28 @@ def tracking_metrics(track_cols: dict[str, np.ndarray], waypoints_reached: int, 
         "waypoints_reached": int(waypoints_reached),
         "waypoints_total": int(waypoints_total),
     }
+
+
+def true_tracking_errors(north_m: np.ndarray, east_m: np.ndarray, psi_rad: np.ndarray, psi_d_rad: np.ndarray,
+                         waypoint_index: np.ndarray, waypoints: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Heading error and cross-track error of the TRUE pose against the active leg.
+
+    With navigation on an estimate, the controller's own errors are relative to where it
+    believes it is; these are relative to where the vessel really is. The leg of a row runs
+    from the previous waypoint (or the start point) to the target ``waypoint_index``; the
+    cross-track error is the signed distance of METHODS.md (positive to starboard).
+
+    Returns
+    -------
+    (heading_error_rad, cross_track_m) : (n,) arrays
+    """
+    wp = np.asarray(waypoints, float)
+    k = np.clip(np.asarray(waypoint_index, int), 0, len(wp) - 1)
+    target = wp[k]
+    prev = np.where((k >= 1)[:, None], wp[np.maximum(k - 1, 0)], np.asarray(start, float)[None, :])
+    alpha = np.arctan2(target[:, 1] - prev[:, 1], target[:, 0] - prev[:, 0])
+    psi_los = np.arctan2(target[:, 1] - east_m, target[:, 0] - north_m)
+    dist = np.hypot(target[:, 0] - north_m, target[:, 1] - east_m)
+    cross = np.sin(alpha - psi_los) * dist
+    heading = (np.asarray(psi_d_rad) - np.asarray(psi_rad) + np.pi) % (2 * np.pi) - np.pi
+    return heading, cross

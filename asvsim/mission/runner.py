@@ -10,7 +10,7 @@ import numpy as np
 
 from asvsim.frames import wrap_angle
 from asvsim.io import write_json
-from asvsim.mission.metrics import tracking_metrics
+from asvsim.mission.metrics import tracking_metrics, true_tracking_errors
 from asvsim.mission.scenario import Scenario
 from asvsim.mission.simulate import Track, simulate
 from asvsim.mission.surveylog import write_table
@@ -40,8 +40,14 @@ def heading_deg(psi_rad: np.ndarray) -> np.ndarray:
 
 
 def track_table(scenario: Scenario, track: Track) -> dict[str, np.ndarray]:
-    """The track.csv columns (documented ones first, then extras) of a recorded track."""
+    """The track.csv columns (documented ones first, then extras) of a recorded track.
+
+    heading_error_deg and cross_track_m are those of the true pose against the active leg;
+    the controller's own (estimate-based) errors follow as extra columns.
+    """
     c = track.columns
+    psi_e, cross = true_tracking_errors(c["north"], c["east"], c["psi"], c["psi_d"], c["waypoint_index"],
+                                        track.waypoints, track.extras["start"])
     lat, lon = scenario.frame.to_geodetic(c["north"], c["east"])
     v = scenario.cfg["vessel"]
     roll, pitch = roll_pitch(c["t"], c["north"], c["east"], c["psi"], c["u_r"], c["r"], track.vessel,
@@ -62,8 +68,8 @@ def track_table(scenario: Scenario, track: Track) -> dict[str, np.ndarray]:
         "thrust_stbd_N": c["thrust_s"],
         "current_port_A": c["current_p"],
         "current_stbd_A": c["current_s"],
-        "heading_error_deg": np.degrees(c["psi_e"]),
-        "cross_track_m": c["cross_track"],
+        "heading_error_deg": np.degrees(psi_e),
+        "cross_track_m": cross,
         "waypoint_index": c["waypoint_index"].astype(np.int64),
         "desired_heading_deg": heading_deg(c["psi_d"]),
         "command_port": c["cmd_p"],
@@ -73,14 +79,42 @@ def track_table(scenario: Scenario, track: Track) -> dict[str, np.ndarray]:
         "water_current_n_mps": c["current_n"],
         "water_current_e_mps": c["current_e"],
         "energy_Wh": c["energy_J"] / 3600.0,
+        "controller_heading_error_deg": np.degrees(c["psi_e"]),
+        "controller_cross_track_m": c["cross_track"],
     }
 
 
+def uses_navigation(scenario: Scenario) -> bool:
+    """True when guidance runs on the EKF: a sensor-equipped scenario (a [world] or a
+    [navigation] table) whose [navigation] enabled is not false."""
+    nav = scenario.cfg["navigation"]
+    return bool(scenario.cfg["world"] or nav) and nav.get("enabled", True) is not False
+
+
 def run_mission(scenario: Scenario, seed: int | None = None, progress=None) -> MissionResult:
-    """Simulate ``scenario`` and compute its track table and metrics (nothing is written)."""
-    track = simulate(scenario, seed, progress)
+    """Simulate ``scenario`` and compute its track table and metrics (nothing is written).
+
+    Sensor-equipped scenarios run guidance and control on the EKF estimate
+    (:mod:`asvsim.mission.navigation_loop`); others on the true state.
+    """
+    seed = scenario.seed if seed is None else seed
+    nav_record = None
+    if uses_navigation(scenario):
+        from asvsim.mission.navigation_loop import run_navigated
+
+        track, nav_record = run_navigated(scenario, seed, progress)
+    else:
+        track = simulate(scenario, seed, progress)
     table = track_table(scenario, track)
-    metrics = tracking_metrics(track.columns, track.waypoints_reached, len(track.waypoints))
+    errors = {"t": table["time_s"], "north": table["north_m"], "east": table["east_m"],
+              "psi_e": np.radians(table["heading_error_deg"]), "cross_track": table["cross_track_m"],
+              "energy_J": track.columns["energy_J"]}
+    metrics = tracking_metrics(errors, track.waypoints_reached, len(track.waypoints))
+    metrics["navigation"] = "ekf" if nav_record is not None else "perfect"
+    if nav_record is not None:
+        from asvsim.mission.navigation_loop import navigation_metrics
+
+        metrics.update(navigation_metrics(nav_record))
     metrics["completed"] = track.completed
     metrics["seed"] = track.seed
     metrics["scenario"] = scenario.name

@@ -53,7 +53,20 @@ class Scenario:
         s = cls(raw=raw, cfg=validate(raw, where), base_dir=Path(base_dir), where=where)
         s.waypoints()
         s.vessel_params()
+        s.check_sensor_tables()
         return s
+
+    def check_sensor_tables(self) -> None:
+        """Build the world, sensor and navigation settings once so that a bad key or value in
+        [world], [sensors.*] or [navigation] stops here, before anything runs or is written."""
+        if self.cfg["world"]:
+            from asvsim.mission.survey import sensor_models
+
+            sensor_models(self, self.seed)
+        if self.cfg["world"] or self.cfg["navigation"]:
+            from asvsim.mission.navigation_loop import navigation_params
+
+            navigation_params(self, self.seed)
 
     @classmethod
     def load(cls, path: str | Path) -> Scenario:

@@ -16,9 +16,9 @@ import numpy as np
 from asvsim.control.laws import C_FF_U, C_FF_UU, C_I_MAX, C_KD_PSI, C_KI_U, C_KP_PSI, C_KP_U, C_N_MAX, NC, NK
 from asvsim.guidance.laws import (
     G_ACCEPT, G_BLEND_PSI, G_BLEND_S, G_CT_GAIN, G_ILOS_GAIN, G_LAW, G_LOOKAHEAD, G_SPEED,
-    GUIDANCE_LAWS, NG, NS, S_K, S_LE, S_LN, S_PE, S_PN,
+    GUIDANCE_LAWS, NG, NS, S_DONE, S_K, S_LE, S_LN, S_PE, S_PN,
 )  # fmt: skip
-from asvsim.mission.kernel import NR, RECORD_NAMES, run_closed_loop
+from asvsim.mission.kernel import NR, PARALLEL_MIN_VESSELS, RECORD_NAMES, run_closed_loop, run_closed_loop_parallel
 from asvsim.mission.scenario import Scenario
 from asvsim.rng import stream
 from asvsim.vessel.disturbances import NE, NW, draw_tables
@@ -82,6 +82,7 @@ class Batch:
     seeds: list
     vessels: list
     coeffs: list
+    wp_start: np.ndarray
     step: int = 0
 
     @property
@@ -125,6 +126,7 @@ def build_batch(scenarios: list[Scenario], seeds: list[int] | None = None,
     gs, gp = np.zeros((n, NS)), np.zeros((n, NG))
     cp, cs = np.zeros((n, NC)), np.zeros((n, NK))
     wps, pvs, scs, waves, gusts, currents, vessels, coeffs = [], [], [], [], [], [], [], []
+    starts = np.zeros((n, 2))
     max_steps = 0
     for i, s in enumerate(scenarios):
         vessel = s.vessel_params()
@@ -145,6 +147,7 @@ def build_batch(scenarios: list[Scenario], seeds: list[int] | None = None,
         x[i, X_U] = s.cfg["vessel"]["start_speed_kn"] * KNOT_MPS
         gs[i, S_K] = k0
         gs[i, S_PN], gs[i, S_PE] = start
+        starts[i] = start
         gs[i, S_LN], gs[i, S_LE] = start
         wps.append(wp)
         g = s.cfg["guidance"]
@@ -171,6 +174,7 @@ def build_batch(scenarios: list[Scenario], seeds: list[int] | None = None,
         sc=np.asarray(scs).reshape(n, NE), waves=_pad(waves, NW), gusts=_pad(gusts, 3),
         current=_pad(currents, 3), nav=np.zeros((n, 6)), dt=dt, max_steps=max_steps,
         record_every=record_every, scenarios=list(scenarios), seeds=seeds, vessels=vessels, coeffs=coeffs,
+        wp_start=starts,
     )  # fmt: skip
 
 
@@ -181,7 +185,8 @@ def advance(batch: Batch, n_steps: int, rec: np.ndarray | None = None, n_rec: np
         rec, n_rec, every = np.zeros((batch.n, 0, NR)), np.zeros(batch.n, np.int64), 0
     else:
         every = batch.record_every
-    running = run_closed_loop(
+    kernel = run_closed_loop_parallel if batch.n >= PARALLEL_MIN_VESSELS else run_closed_loop
+    running = kernel(
         batch.x, batch.pv, batch.gs, batch.gp, batch.cp, batch.cs, batch.wp, batch.n_wp, batch.sc,
         batch.waves, batch.gusts, batch.current, batch.nav, use_nav, batch.step, batch.dt, n_steps,
         every, rec, n_rec, stop_when_done,
@@ -209,16 +214,22 @@ def run_batch(batch: Batch, progress: Callable[[int, int], None] | None = None) 
             progress(batch.step, batch.max_steps)
         if running == 0:
             break
+    return make_tracks(batch, rec, n_rec)
+
+
+def make_tracks(batch: Batch, rec: np.ndarray, n_rec: np.ndarray) -> list[Track]:
+    """One :class:`Track` per vessel from the kernel's record buffer."""
     tracks = []
     for i in range(batch.n):
         cols = {name: rec[i, : n_rec[i], j].copy() for j, name in enumerate(RECORD_NAMES)}
-        done = bool(batch.gs[i, 5] > 0)
+        done = bool(batch.gs[i, S_DONE] > 0)
         k = int(batch.gs[i, S_K])
         tracks.append(Track(
             columns=cols, waypoints=batch.wp[i, : batch.n_wp[i]].copy(), vessel=batch.vessels[i],
             coeffs=batch.coeffs[i], waves=batch.waves[i][np.any(batch.waves[i] != 0, axis=1)],
             scenario=batch.scenarios[i], seed=batch.seeds[i], completed=done,
             waypoints_reached=min(k, int(batch.n_wp[i])),
+            extras={"start": batch.wp_start[i].copy()},
         ))  # fmt: skip
     return tracks
 

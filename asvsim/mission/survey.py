@@ -60,6 +60,26 @@ def _sensor_table(scenario, name: str) -> dict:
     return table
 
 
+def sensor_models(scenario, seed: int) -> tuple[MagneticWorld, MagnetometerParams, AttitudeSensorParams, GNSSParams]:
+    """The world and sensor parameters of a scenario, drawn from the run's seed.
+
+    Raises
+    ------
+    ScenarioError
+        For any bad key or value in [world] or [sensors.*] (naming the file and the key).
+    """
+    where = scenario.where
+    world = MagneticWorld.from_config(scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"),
+                                      where=f"{where}: world")
+    mag = MagnetometerParams.from_config(_sensor_table(scenario, "magnetometer"), stream(seed, 0, "magnetometer"),
+                                         section=f"{where}: sensors.magnetometer")
+    att = AttitudeSensorParams.from_config(_sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"),
+                                           section=f"{where}: sensors.attitude")
+    gnss = GNSSParams.from_config(_sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"),
+                                  section=f"{where}: sensors.gnss")
+    return world, mag, att, gnss
+
+
 def _resample(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.interp(t_new, t, y)
 
@@ -76,14 +96,7 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
         The run's seed (each sensor has its own stream).
     """
     where = scenario.where
-    world = MagneticWorld.from_config(scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"),
-                                      where=f"{where}: world")
-    mag = MagnetometerParams.from_config(_sensor_table(scenario, "magnetometer"), stream(seed, 0, "magnetometer"),
-                                         section=f"{where}: sensors.magnetometer")
-    att = AttitudeSensorParams.from_config(_sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"),
-                                           section=f"{where}: sensors.attitude")
-    gnss = GNSSParams.from_config(_sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"),
-                                  section=f"{where}: sensors.gnss")
+    world, mag, att, gnss = sensor_models(scenario, seed)
     t_track = table["time_s"]
     t = np.arange(t_track[0], t_track[-1] + 1e-9, 1.0 / mag.rate_Hz)
     yaw_unwrapped = np.unwrap(np.radians(table["yaw_deg"]))

@@ -88,6 +88,58 @@ def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, 
 
 
 @njit(cache=True)
+def body_acceleration(u, v, r, fx, fy, fn, pv):
+    """nu_r_dot = M^-1 (tau - C(nu_r) nu_r - D(nu_r) nu_r) for a total load tau = (fx, fy, fn).
+
+    Parameters
+    ----------
+    u, v, r : velocity relative to the water (m/s, m/s, rad/s), body FRD.
+    fx, fy, fn : total external force and moment in body axes (N, N, N m).
+    pv : packed vessel parameters.
+
+    Returns
+    -------
+    (u_dot, v_dot, r_dot)
+    """
+    m, xud, yvd, yrd = pv[P_M], pv[P_XUD], pv[P_YVD], pv[P_YRD]
+    # C(nu_r) nu_r = C_RB + C_A
+    cx = -m * r * v + (yvd * v + yrd * r) * r
+    cy = m * r * u - xud * u * r
+    cn = (-yvd * v - yrd * r) * u + xud * u * v
+    # D(nu_r) nu_r
+    dx = -(pv[P_XU] * u + pv[P_XUU] * abs(u) * u)
+    dy = -(pv[P_YV] * v + pv[P_YR] * r + pv[P_YVV] * abs(v) * v)
+    dn = -(pv[P_NV] * v + pv[P_NR] * r + pv[P_NRR] * abs(r) * r)
+    gx, gy, gn = fx - cx - dx, fy - cy - dy, fn - cn - dn
+    return (
+        pv[P_MI00] * gx + pv[P_MI01] * gy + pv[P_MI02] * gn,
+        pv[P_MI10] * gx + pv[P_MI11] * gy + pv[P_MI12] * gn,
+        pv[P_MI20] * gx + pv[P_MI21] * gy + pv[P_MI22] * gn,
+    )
+
+
+@njit(cache=True)
+def body_acceleration_jacobian(u, v, r, pv):
+    """d(nu_r_dot)/d(nu_r) (3x3) of :func:`body_acceleration`: -M^-1 (dC(nu)nu + dD(nu)nu)."""
+    m, xud, yvd, yrd = pv[P_M], pv[P_XUD], pv[P_YVD], pv[P_YRD]
+    g = np.empty((3, 3))
+    g[0, 0] = pv[P_XU] + 2.0 * pv[P_XUU] * abs(u)
+    g[0, 1] = m * r - yvd * r
+    g[0, 2] = m * v - yvd * v - 2.0 * yrd * r
+    g[1, 0] = -(m * r - xud * r)
+    g[1, 1] = pv[P_YV] + 2.0 * pv[P_YVV] * abs(v)
+    g[1, 2] = -(m * u - xud * u) + pv[P_YR]
+    g[2, 0] = yvd * v + yrd * r - xud * v
+    g[2, 1] = yvd * u - xud * u + pv[P_NV]
+    g[2, 2] = yrd * u + pv[P_NR] + 2.0 * pv[P_NRR] * abs(r)
+    J = np.empty((3, 3))
+    for a in range(3):
+        for b in range(3):
+            J[a, b] = pv[P_MI00 + 3 * a] * g[0, b] + pv[P_MI00 + 3 * a + 1] * g[1, b] + pv[P_MI00 + 3 * a + 2] * g[2, b]
+    return J
+
+
+@njit(cache=True)
 def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n, wind_e, out):
     """Time derivative of the vessel state ``x`` (layout in :mod:`asvsim.vessel.layout`).
 
@@ -114,21 +166,10 @@ def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n
     u_g = u + c * cur_n + s * cur_e
     v_g = v - s * cur_n + c * cur_e
     wx, wy, wn = wind_load(u_g, v_g, psi, wind_n, wind_e, pv)
-    m, xud, yvd, yrd = pv[P_M], pv[P_XUD], pv[P_YVD], pv[P_YRD]
-    # C(nu_r) nu_r = C_RB + C_A
-    cx = -m * r * v + (yvd * v + yrd * r) * r
-    cy = m * r * u - xud * u * r
-    cn = (-yvd * v - yrd * r) * u + xud * u * v
-    # D(nu_r) nu_r
-    dx = -(pv[P_XU] * u + pv[P_XUU] * abs(u) * u)
-    dy = -(pv[P_YV] * v + pv[P_YR] * r + pv[P_YVV] * abs(v) * v)
-    dn = -(pv[P_NV] * v + pv[P_NR] * r + pv[P_NRR] * abs(r) * r)
-    fx = tau_x + wx + wave_x - cx - dx
-    fy = wy + wave_y - cy - dy
-    fn = tau_n + wn + wave_n - cn - dn
-    out[3] = pv[P_MI00] * fx + pv[P_MI01] * fy + pv[P_MI02] * fn
-    out[4] = pv[P_MI10] * fx + pv[P_MI11] * fy + pv[P_MI12] * fn
-    out[5] = pv[P_MI20] * fx + pv[P_MI21] * fy + pv[P_MI22] * fn
+    a_u, a_v, a_r = body_acceleration(u, v, r, tau_x + wx + wave_x, wy + wave_y, tau_n + wn + wave_n, pv)
+    out[3] = a_u
+    out[4] = a_v
+    out[5] = a_r
     out[6] = (cmd_p - x[X_CP]) / pv[P_TAU]
     out[7] = (cmd_s - x[X_CS]) / pv[P_TAU]
     out[8] = pv[P_VBUS] * (current_A(x[X_CP], u, pv) + current_A(x[X_CS], u, pv))
