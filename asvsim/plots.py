@@ -91,3 +91,24 @@ def magnetometer_figures(log: dict, fig_dir: Path) -> list[Path]:
     fig.suptitle("raw readings in the body frame")
     paths.append(save(fig, fig_dir / "mag_body_scatter.png"))
     return paths
+
+
+def raw_ned_figure(log: dict, reference_ned_nT, fig_dir: Path) -> Path:
+    """mag_ned_raw.png: the raw readings rotated into NED with the logged attitude (no
+    calibration), each component against the reference field, to show the frame conversion."""
+    from asvsim.frames import euler_to_dcm
+
+    t = log["time_s"]
+    R = euler_to_dcm(*np.radians([log["roll_deg"], log["pitch_deg"], log["yaw_deg"]]))
+    raw = np.column_stack([log["mag_x_nT"], log["mag_y_nT"], log["mag_z_nT"]])
+    ned = np.einsum("nij,nj->ni", R, raw)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 6.5), sharex=True)
+    for k, (ax, name) in enumerate(zip(axes, ("north", "east", "down"), strict=True)):
+        ax.plot(t, ned[:, k], lw=0.6, label="raw, rotated to NED")
+        ax.axhline(reference_ned_nT[k], color="k", ls="--", lw=1, label="reference")
+        ax.set_ylabel(f"{name} [nT]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[-1].set_xlabel("time [s]")
+    axes[0].set_title("uncalibrated readings in NED: the distortion turns with the heading")
+    return save(fig, fig_dir / "mag_ned_raw.png")

@@ -191,4 +191,5 @@ def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> l
         from asvsim import plots
 
         paths += plots.magnetometer_figures(survey.log, out / "figures")
+        paths.append(plots.raw_ned_figure(survey.log, survey.truth_params["reference_ned_nT"], out / "figures"))
     return paths
