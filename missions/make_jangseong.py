@@ -6,7 +6,8 @@ area of about 265 m x 185 m, as a survey would build it up over several sorties:
 1. north-south lines over the west block (993 m)
 2. east-west tie lines across the area (880 m)
 3. north-south lines over the east block (1230 m)
-4. one loop around the west block, all turns to starboard (759 m, full heading circle)
+4. one loop around the west block, all turns to starboard (759 m: every leg heading of the
+   compass, about 290 deg of the heading circle in the log, against 200 deg for the lawnmowers)
 5. east-west lines over the whole area (2298 m)
 
 Run ``python missions/make_jangseong.py`` from the project root to rewrite them.

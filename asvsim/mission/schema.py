@@ -46,10 +46,9 @@ def _vessel_keys() -> dict[str, Key]:
         if f.type in ("float", float) and f.name not in ("water_density_kgpm3",):
             keys[f.name] = Key(float, None, f"override of the preset's {f.name.replace('_', ' ')} "
                                f"(kriso: {getattr(KRISO, f.name):g})", _unit_of(f.name), 0.0, None,
-                               lo_open=f.name not in ("cg_height_above_waterline_m", "x_thruster_m",
+                               lo_open=f.name not in ("cg_height_above_waterline_m",
                                                       "idle_current_A", "appendage_drag_area_m2",
                                                       "wind_cn", "payload_mass_kg"))
-    keys["x_thruster_m"] = dataclasses.replace(keys["x_thruster_m"], lo=None)
     keys["water_density_kgpm3"] = Key(float, None, "water density (fresh 1000, sea 1025)", "kg/m^3", 990, 1050)
     return keys
 

@@ -27,9 +27,13 @@ CHUNK_ROWS = 20000
 
 
 def _response(omega_e: np.ndarray, period_s: float, damping: float) -> np.ndarray:
+    """Complex response H(w_e) of a damped oscillator to a component of signed encounter
+    frequency w_e: when the craft overtakes a component (w_e < 0) its phase turns the other way,
+    which is the complex conjugate of the response at |w_e|."""
     wn = 2 * np.pi / period_s
     r = np.abs(omega_e) / wn
-    return 1.0 / (1.0 - r**2 + 2j * damping * r)
+    h = 1.0 / (1.0 - r**2 + 2j * damping * r)
+    return np.where(omega_e < 0, np.conj(h), h)
 
 
 def roll_pitch(time_s: np.ndarray, north_m: np.ndarray, east_m: np.ndarray, psi_rad: np.ndarray,

@@ -47,7 +47,7 @@ class VesselParams:
     """Principal particulars of a twin-hull ASV with two fixed thrusters.
 
     Every field is a physical quantity with its unit in the name; dimensionless empirical
-    coefficients say so. Frames: body FRD, thrusters at (x_thruster_m, +-y_thruster_m).
+    coefficients say so. Frames: body FRD, thrusters at +-y_thruster_m off the centreline, thrust along body x.
     """
 
     name: str
@@ -72,7 +72,6 @@ class VesselParams:
     reverse_thrust_ratio: float  # reverse bollard thrust / forward bollard thrust
     zero_thrust_speed_mps: float  # advance speed at which full-command thrust vanishes
     thruster_time_constant_s: float
-    x_thruster_m: float
     y_thruster_m: float
     bus_voltage_V: float
     bollard_current_A: float  # per thruster at full command, zero advance
@@ -253,7 +252,7 @@ def derive_coefficients(p: VesselParams) -> Coefficients:
     I_T = 2.0 * Cw * (L * b**3 / 12.0 + L * b * yh**2)
     I_L = 2.0 * Cw * b * L**3 / 12.0
     BM_T, BM_L = I_T / p.displacement_m3, I_L / p.displacement_m3
-    KB = 0.53 * T  # centre of buoyancy above keel, slender hull (Morrish)
+    KB = T * (2.5 - p.block_coefficient / Cw) / 3.0  # centre of buoyancy above keel (Morrish)
     KG = T + p.cg_height_above_waterline_m
     GM_T, GM_L = KB + BM_T - KG, KB + BM_L - KG
     if GM_T <= 0 or GM_L <= 0:
@@ -308,7 +307,6 @@ KRISO = VesselParams(
     reverse_thrust_ratio=0.6,
     zero_thrust_speed_mps=1.12,
     thruster_time_constant_s=0.3,
-    x_thruster_m=-1.6,
     y_thruster_m=0.45,
     bus_voltage_V=24.0,
     bollard_current_A=56.0,
@@ -346,7 +344,6 @@ COMPACT = VesselParams(
     reverse_thrust_ratio=0.6,
     zero_thrust_speed_mps=2.6,
     thruster_time_constant_s=0.15,
-    x_thruster_m=-0.85,
     y_thruster_m=0.34,
     bus_voltage_V=14.8,
     bollard_current_A=20.0,
