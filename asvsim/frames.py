@@ -113,8 +113,11 @@ def rotation_from_vector(rotvec: ArrayLike) -> NDArray[np.float64]:
     small = angle < 1e-12
     safe = np.where(small, 1.0, angle)
     eye = np.broadcast_to(np.eye(3), K.shape)
-    return eye + np.sin(safe) / safe * K + (1.0 - np.cos(safe)) / safe**2 * (K @ K) * ~small + (
-        0.5 * (K @ K) * small
+    return (
+        eye
+        + np.sin(safe) / safe * K
+        + (1.0 - np.cos(safe)) / safe**2 * (K @ K) * ~small
+        + (0.5 * (K @ K) * small)
     )
 
 

@@ -123,9 +123,7 @@ class LocalFrame:
             f"+ellps=WGS84 +lat_0={self.lat0_deg!r} +lon_0={self.lon0_deg!r} +h_0={self.h0_m!r}"
         )
 
-    def to_ned(
-        self, lat_deg: ArrayLike, lon_deg: ArrayLike, h_m: ArrayLike = 0.0
-    ) -> tuple[NDArray, NDArray]:
+    def to_ned(self, lat_deg: ArrayLike, lon_deg: ArrayLike, h_m: ArrayLike = 0.0) -> tuple[NDArray, NDArray]:
         """(north_m, east_m) of geodetic positions relative to the origin."""
         t = _transformer_pipeline(self._topo())
         lat, lon, h = np.broadcast_arrays(

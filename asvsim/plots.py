@@ -41,13 +41,20 @@ def mission_figures(result, fig_dir: Path) -> list[Path]:
     t, wp = result.table, result.track.waypoints
     m = result.metrics
     fig, ax = plt.subplots(figsize=(7, 6))
-    trajectory(ax, wp, t["north_m"], t["east_m"], f"{result.scenario.name}: {m['distance_m']:.0f} m, "
-               f"{m['duration_s']:.0f} s")
+    trajectory(
+        ax,
+        wp,
+        t["north_m"],
+        t["east_m"],
+        f"{result.scenario.name}: {m['distance_m']:.0f} m, {m['duration_s']:.0f} s",
+    )
     paths = [save(fig, fig_dir / "trajectory.png")]
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     a1.plot(t["time_s"], t["heading_error_deg"], lw=0.8)
     a1.set_ylabel("heading error [deg]")
-    a1.set_title(f"heading RMSE {m['heading_rmse_deg']:.2f} deg, cross-track RMSE {m['cross_track_rmse_m']:.2f} m")
+    a1.set_title(
+        f"heading RMSE {m['heading_rmse_deg']:.2f} deg, cross-track RMSE {m['cross_track_rmse_m']:.2f} m"
+    )
     a2.plot(t["time_s"], t["cross_track_m"], lw=0.8, color="C1")
     a2.set_ylabel("cross-track error [m]")
     a2.set_xlabel("time [s]")

@@ -30,13 +30,26 @@ CAL_FIGURES = (
     ("components.png", "Calibrated components against the reference"),
     ("ned_scatter.png", "NED field before and after"),
 )
-MAP_FIGURES = (("track_map.png", "Sparse track map (UTM)"), ("map.png", "Interpolated map and its standard deviation"))
+MAP_FIGURES = (
+    ("track_map.png", "Sparse track map (UTM)"),
+    ("map.png", "Interpolated map and its standard deviation"),
+)
 CAL_PARAMS = {
     "2d": ("a_nT", "b_nT", "theta_deg", "c_nT", "phi_deg", "H_ref_nT"),
     "3d": ("a_prime_nT", "b_prime_nT", "theta_prime_deg", "alpha_deg", "R_ref_nT", "R", "t_nT"),
 }
-ERROR_KEYS = ("F_rmse_nT", "F_rmse_offset_removed_nT", "vector_rmse_nT", "north_rmse_nT", "east_rmse_nT",
-              "down_rmse_nT", "D_rmse_deg", "I_rmse_deg", "hard_iron_error_norm_nT", "matrix_error")
+ERROR_KEYS = (
+    "F_rmse_nT",
+    "F_rmse_offset_removed_nT",
+    "vector_rmse_nT",
+    "north_rmse_nT",
+    "east_rmse_nT",
+    "down_rmse_nT",
+    "D_rmse_deg",
+    "I_rmse_deg",
+    "hard_iron_error_norm_nT",
+    "matrix_error",
+)
 
 
 class ReportError(AsvsimError):
@@ -94,22 +107,48 @@ def _method_params(cal: dict, method: str) -> dict:
     return {k: mp[k] for k in keys if k in mp} if keys else {"hard_iron_nT": cal.get("hard_iron_nT")}
 
 
-def markdown(runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey report") -> tuple[str, list[Path]]:
+def markdown(
+    runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey report"
+) -> tuple[str, list[Path]]:
     """The report as Markdown and the list of figure files it shows (relative links kept absolute)."""
     lines = [f"# {title}", ""]
     figs: list[Path] = []
     lines += ["## Runs", ""]
-    rows = [[r.name, r.metrics.get("duration_s"), r.metrics.get("magnetometer_samples", "-"), r.metrics.get("distance_m"),
-             r.metrics.get("heading_rmse_deg"), r.metrics.get("cross_track_rmse_m"),
-             r.metrics.get("nav_position_rmse_m", "-"), r.metrics.get("energy_Wh")] for r in runs]
-    lines += _table(["run", "duration [s]", "samples", "track length [m]", "heading RMSE [deg]",
-                     "cross-track RMSE [m]", "nav position RMSE [m]", "energy [Wh]"], rows)
+    rows = [
+        [
+            r.name,
+            r.metrics.get("duration_s"),
+            r.metrics.get("magnetometer_samples", "-"),
+            r.metrics.get("distance_m"),
+            r.metrics.get("heading_rmse_deg"),
+            r.metrics.get("cross_track_rmse_m"),
+            r.metrics.get("nav_position_rmse_m", "-"),
+            r.metrics.get("energy_Wh"),
+        ]
+        for r in runs
+    ]
+    lines += _table(
+        [
+            "run",
+            "duration [s]",
+            "samples",
+            "track length [m]",
+            "heading RMSE [deg]",
+            "cross-track RMSE [m]",
+            "nav position RMSE [m]",
+            "energy [Wh]",
+        ],
+        rows,
+    )
     methods = sorted({m for r in runs for m in r.calibrations})
     if methods:
         lines += ["## Calibration errors against truth", ""]
         for key in ERROR_KEYS:
-            rows = [[r.name] + [r.calibrations[m][1].get(key, "-") if m in r.calibrations else "-" for m in methods]
-                    for r in runs]
+            rows = [
+                [r.name]
+                + [r.calibrations[m][1].get(key, "-") if m in r.calibrations else "-" for m in methods]
+                for r in runs
+            ]
             if any(c != "-" for row in rows for c in row[1:]):
                 lines += [f"**{key}**", ""] + _table(["run"] + methods, rows)
     for r in runs:
@@ -119,13 +158,23 @@ def markdown(runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey
             if f.is_file():
                 figs.append(f)
                 lines += [f"![{caption}]({f})", f"*{caption}*", ""]
-        for m, (cal, met, path) in r.calibrations.items():
+        for m, (cal, _met, path) in r.calibrations.items():
             lines += [f"### {r.name}: {m} calibration", ""]
             params = _method_params(cal, m)
             lines += _table(["parameter", "value"], [[k, v] for k, v in params.items()])
             diag = cal.get("diagnostics", {})
-            dkeys = [k for k in ("heading_coverage_deg", "roll_std_deg", "pitch_std_deg", "condition_number",
-                                 "residual_F_rms_nT", "residual_vector_rms_nT") if k in diag]
+            dkeys = [
+                k
+                for k in (
+                    "heading_coverage_deg",
+                    "roll_std_deg",
+                    "pitch_std_deg",
+                    "condition_number",
+                    "residual_F_rms_nT",
+                    "residual_vector_rms_nT",
+                )
+                if k in diag
+            ]
             if dkeys:
                 lines += _table(["diagnostic", "value"], [[k, diag[k]] for k in dkeys])
             for w in diag.get("warnings", []):
@@ -142,10 +191,29 @@ def markdown(runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey
             met = _json(mp / "map_metrics.json")
             truth = met.get("truth", {}) or {}
             f = truth.get("F_nT", {}) if isinstance(truth.get("F_nT"), dict) else {}
-            rows.append([mp.name, met.get("method", "-"), met.get("n_samples", "-"), f.get("rmse_nT", "-"),
-                         f.get("mae_nT", "-"), truth.get("coverage_68", "-"), truth.get("coverage_95", "-")])
-        lines += _table(["map", "method", "samples", "F RMSE vs truth [nT]", "F MAE [nT]", "68 % coverage",
-                         "95 % coverage"], rows)
+            rows.append(
+                [
+                    mp.name,
+                    met.get("method", "-"),
+                    met.get("n_samples", "-"),
+                    f.get("rmse_nT", "-"),
+                    f.get("mae_nT", "-"),
+                    truth.get("coverage_68", "-"),
+                    truth.get("coverage_95", "-"),
+                ]
+            )
+        lines += _table(
+            [
+                "map",
+                "method",
+                "samples",
+                "F RMSE vs truth [nT]",
+                "F MAE [nT]",
+                "68 % coverage",
+                "95 % coverage",
+            ],
+            rows,
+        )
         for mp in maps:
             for fname, caption in MAP_FIGURES:
                 f = mp / "figures" / fname
@@ -158,10 +226,12 @@ def markdown(runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey
 def _html(md: str) -> str:
     """A small Markdown-to-HTML rendering for the report's own constructs (headings, tables,
     images embedded as base64, emphasis lines, quotes)."""
-    out = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>asvsim report</title>",
-           "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-           "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;"
-           "font-size:13px}img{max-width:100%}blockquote{color:#a40}</style></head><body>"]
+    out = [
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>asvsim report</title>",
+        "<style>body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
+        "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;"
+        "font-size:13px}img{max-width:100%}blockquote{color:#a40}</style></head><body>",
+    ]
     in_table = False
     for line in md.splitlines():
         if line.startswith("|"):
@@ -203,7 +273,9 @@ def write_report(run_dirs: list, map_dirs: list, out_dir: str | os.PathLike) -> 
     maps = [Path(m) for m in map_dirs]
     for m in maps:
         if not (m / "map_metrics.json").is_file():
-            raise ReportError(f"{m}: not a map folder (no map_metrics.json); pass folders written by asvsim map")
+            raise ReportError(
+                f"{m}: not a map folder (no map_metrics.json); pass folders written by asvsim map"
+            )
     md, _ = markdown(runs, maps)
     out = Path(out_dir)
     with atomic_open(out / "report.md") as f:

@@ -34,11 +34,22 @@ def numpy_rk4_steps_per_s(pv: np.ndarray, n: int, steps: int, dt: float = 0.05) 
     def f(s):
         psi, u, v, r = s[:, 2], s[:, 3], s[:, 4], s[:, 5]
         c, si = np.cos(psi), np.sin(psi)
-        C = np.stack([-m * r * v + (yvd * v + yrd * r) * r, m * r * u - xud * u * r,
-                      (-yvd * v - yrd * r) * u + xud * u * v], 1)
-        D = -np.stack([pv[L.P_XU] * u + pv[L.P_XUU] * np.abs(u) * u,
-                       pv[L.P_YV] * v + pv[L.P_YR] * r + pv[L.P_YVV] * np.abs(v) * v,
-                       pv[L.P_NV] * v + pv[L.P_NR] * r + pv[L.P_NRR] * np.abs(r) * r], 1)
+        C = np.stack(
+            [
+                -m * r * v + (yvd * v + yrd * r) * r,
+                m * r * u - xud * u * r,
+                (-yvd * v - yrd * r) * u + xud * u * v,
+            ],
+            1,
+        )
+        D = -np.stack(
+            [
+                pv[L.P_XU] * u + pv[L.P_XUU] * np.abs(u) * u,
+                pv[L.P_YV] * v + pv[L.P_YR] * r + pv[L.P_YVV] * np.abs(v) * v,
+                pv[L.P_NV] * v + pv[L.P_NR] * r + pv[L.P_NRR] * np.abs(r) * r,
+            ],
+            1,
+        )
         nud = (tau - C - D) @ Minv.T
         return np.concatenate([np.stack([c * u - si * v, si * u + c * v, r], 1), nud], 1)
 
@@ -68,7 +79,9 @@ def vessel_only(scenario: Scenario) -> Scenario:
 
 
 def main() -> None:
-    calm = Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides({"scenario.max_duration_s": 1e5})
+    calm = Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {"scenario.max_duration_s": 1e5}
+    )
     pv = build_batch([calm]).pv[0]
     n1 = kernel_steps_per_s(calm, 1, 200_000)
     base1 = numpy_rk4_steps_per_s(pv, 1, 5_000)
@@ -79,10 +92,19 @@ def main() -> None:
     t0 = time.perf_counter()
     res = run_mission(j5)
     wall = time.perf_counter() - t0
-    print(f"N=1     closed-loop steps/s      {n1:12,.0f}  (numpy RK4 baseline {base1:10,.0f}; ratio {n1 / base1:6.1f}x; target 40,000)")
-    print(f"N=1024  vessel-steps/s           {nb:12,.0f}  (numpy RK4 baseline {baseb:10,.0f}; ratio {nb / baseb:6.1f}x; target 1,000,000)")
-    print(f"jangseong_5 vessel loop wall time (run + attitude, no I/O) {wall:.3f} s for {res.metrics['duration_s']:.0f} s "
-          f"simulated ({res.metrics['duration_s'] / wall:,.0f}x real time; target < 1 s)")
+    print(
+        f"N=1     closed-loop steps/s      {n1:12,.0f}  (numpy RK4 baseline {base1:10,.0f}; "
+        f"ratio {n1 / base1:6.1f}x; target 40,000)"
+    )
+    print(
+        f"N=1024  vessel-steps/s           {nb:12,.0f}  (numpy RK4 baseline {baseb:10,.0f}; "
+        f"ratio {nb / baseb:6.1f}x; target 1,000,000)"
+    )
+    print(
+        f"jangseong_5 vessel loop wall time (run + attitude, no I/O) {wall:.3f} s for "
+        f"{res.metrics['duration_s']:.0f} s "
+        f"simulated ({res.metrics['duration_s'] / wall:,.0f}x real time; target < 1 s)"
+    )
 
 
 if __name__ == "__main__":

@@ -38,11 +38,16 @@ def main() -> None:
     survey = build_survey(j5, table, j5.seed)
     t3 = time.perf_counter()
     total = t3 - t0
-    print(f"jangseong_5 full chain (EKF in the loop + sensors) {total:.3f} s  (target < 3 s); "
-          f"vessel-only loop {t_bare:.3f} s; ratio {total / t_bare:.1f}x")
-    print(f"  dynamics+guidance+control {nav.timing_s['dynamics_s']:.3f} s, filter {nav.timing_s['filter_s']:.3f} s, "
-          f"loop overhead {t1 - t0 - sum(nav.timing_s.values()):.3f} s, attitude/track table {t2 - t1:.3f} s, "
-          f"sensors and world field {t3 - t2:.3f} s ({len(survey.log['time_s'])} magnetometer samples)")
+    print(
+        f"jangseong_5 full chain (EKF in the loop + sensors) {total:.3f} s  (target < 3 s); "
+        f"vessel-only loop {t_bare:.3f} s; ratio {total / t_bare:.1f}x"
+    )
+    print(
+        f"  dynamics+guidance+control {nav.timing_s['dynamics_s']:.3f} s, "
+        f"filter {nav.timing_s['filter_s']:.3f} s, "
+        f"loop overhead {t1 - t0 - sum(nav.timing_s.values()):.3f} s, attitude/track table {t2 - t1:.3f} s, "
+        f"sensors and world field {t3 - t2:.3f} s ({len(survey.log['time_s'])} magnetometer samples)"
+    )
 
 
 if __name__ == "__main__":

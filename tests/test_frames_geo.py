@@ -7,7 +7,14 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from asvsim.frames import dcm_to_euler, euler_to_dcm, field_elements, ned_to_body, rotation_from_vector, wrap_angle
+from asvsim.frames import (
+    dcm_to_euler,
+    euler_to_dcm,
+    field_elements,
+    ned_to_body,
+    rotation_from_vector,
+    wrap_angle,
+)
 from asvsim.geo import LocalFrame, UTMProjection, utm_zone
 
 angles = st.floats(-math.pi + 1e-6, math.pi - 1e-6)

@@ -27,8 +27,14 @@ def test_los_and_cross_track_signs():
 
 
 @settings(max_examples=50, deadline=None)
-@given(st.floats(-1e3, 1e3), st.floats(-1e3, 1e3), st.floats(0, 2 * math.pi), st.floats(1, 500),
-       st.floats(-50, 50), st.floats(0.0, 0.99))
+@given(
+    st.floats(-1e3, 1e3),
+    st.floats(-1e3, 1e3),
+    st.floats(0, 2 * math.pi),
+    st.floats(1, 500),
+    st.floats(-50, 50),
+    st.floats(0.0, 0.99),
+)
 def test_cross_track_is_signed_distance_to_line(pn, pe, ang, length, offset, frac):
     tn, te = pn + length * math.cos(ang), pe + length * math.sin(ang)
     # a point at fraction frac along the line, offset to starboard

@@ -3,11 +3,11 @@
 import json
 import subprocess
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -37,8 +37,9 @@ def test_field_disturbed_lands_near_the_field_figures():
     assert 9.0 < m["heading_rmse_deg"] < 19.0  # field: 13.8 deg
 
 
-@pytest.mark.parametrize("i,length,duration", [(1, 993, 1665), (2, 880, 1126), (3, 1230, 1781),
-                                               (4, 759, 1083), (5, 2298, 3727)])
+@pytest.mark.parametrize(
+    "i,length,duration", [(1, 993, 1665), (2, 880, 1126), (3, 1230, 1781), (4, 759, 1083), (5, 2298, 3727)]
+)
 def test_jangseong_tracks_have_the_survey_lengths_and_durations(i, length, duration):
     m = run_mission(Scenario.load(SCEN / f"jangseong_{i}.toml")).metrics
     assert m["waypoints_reached"] == m["waypoints_total"]
@@ -71,8 +72,17 @@ def test_same_seed_gives_byte_identical_track(tmp_path):
     header = a.read_text().splitlines()[0].split(",")
     assert header[: len(TRACK_COLUMNS)] == list(TRACK_COLUMNS)
     metrics = json.loads((tmp_path / "a" / "metrics.json").read_text())
-    for key in ("heading_rmse_deg", "cross_track_rmse_m", "max_cross_track_m", "duration_s", "distance_m",
-                "mean_speed_kn", "energy_Wh", "waypoints_reached", "waypoints_total"):
+    for key in (
+        "heading_rmse_deg",
+        "cross_track_rmse_m",
+        "max_cross_track_m",
+        "duration_s",
+        "distance_m",
+        "mean_speed_kn",
+        "energy_Wh",
+        "waypoints_reached",
+        "waypoints_total",
+    ):
         assert key in metrics
     assert (tmp_path / "a" / "figures" / "trajectory.png").stat().st_size > 1000
     assert (tmp_path / "a" / "figures" / "tracking_errors.png").stat().st_size > 1000
@@ -96,8 +106,12 @@ def test_bad_scenario_exits_2_with_one_line_and_writes_nothing(tmp_path, case):
     path = tmp_path / f"{case}.toml"
     path.write_text(text)
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "asvsim", "run", str(path), "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "asvsim", "run", str(path), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 2
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "Traceback" not in r.stderr
@@ -118,7 +132,9 @@ def test_plans_in_every_format_agree(tmp_path):
     s = Scenario.load(SCEN / "jangseong_4.toml")
     wp = s.waypoints()
     lat, lon = s.frame.to_geodetic(wp[:, 0], wp[:, 1])
-    (tmp_path / "ne.csv").write_text("north_m,east_m\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in wp))
+    (tmp_path / "ne.csv").write_text(
+        "north_m,east_m\n" + "\n".join(f"{float(a)!r},{float(b)!r}" for a, b in wp)
+    )
     gj = {"type": "LineString", "coordinates": [[o, a] for a, o in zip(lat, lon, strict=True)]}
     (tmp_path / "p.geojson").write_text(json.dumps(gj))
     for name in ("ne.csv", "p.geojson"):
@@ -138,8 +154,12 @@ def test_overrides_are_validated():
         s.with_overrides({"control.nonsense": 1.0})
 
 
-scalars = st.one_of(st.integers(-10**6, 10**6), st.floats(allow_nan=False, allow_infinity=False),
-                    st.booleans(), st.text(max_size=20))
+scalars = st.one_of(
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.booleans(),
+    st.text(max_size=20),
+)
 keys = st.text(alphabet="abcdefghij_", min_size=1, max_size=8)
 tables = st.dictionaries(keys, st.one_of(scalars, st.lists(st.floats(-1e3, 1e3), max_size=4)), max_size=5)
 

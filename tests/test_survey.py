@@ -19,13 +19,19 @@ SHORT = {"scenario.max_duration_s": 240.0}
 
 
 def _survey(overrides=None):
-    s = Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides({**SHORT, **(overrides or {})})
+    s = Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {**SHORT, **(overrides or {})}
+    )
     return run_mission(s).extras["survey"]
 
 
 def test_ideal_sensors_read_the_rotated_true_field():
-    sv = _survey({"sensors.magnetometer": {"distortion": "none", "noise_density_nT_rtHz": 0.0},
-                  "sensors.attitude": {"noise_deg": [0.0, 0.0, 0.0], "bias_deg": [0.0, 0.0, 0.0]}})
+    sv = _survey(
+        {
+            "sensors.magnetometer": {"distortion": "none", "noise_density_nT_rtHz": 0.0},
+            "sensors.attitude": {"noise_deg": [0.0, 0.0, 0.0], "bias_deg": [0.0, 0.0, 0.0]},
+        }
+    )
     log, truth = sv.log, sv.truth
     R = euler_to_dcm(*np.radians([log["roll_deg"], log["pitch_deg"], log["yaw_deg"]]))
     B = np.column_stack([truth["mag_n_nT"], truth["mag_e_nT"], truth["mag_d_nT"]])
@@ -45,7 +51,8 @@ def test_known_inverse_distortion_returns_the_truth_within_noise():
     B = np.column_stack([truth["mag_n_nT"], truth["mag_e_nT"], truth["mag_d_nT"]])
     resid = np.einsum("nij,nj->ni", R, body) - B
     noise = sv.truth_params["magnetometer"]["noise_density_nT_rtHz"] * np.sqrt(
-        sv.truth_params["magnetometer"]["rate_Hz"] / 2)
+        sv.truth_params["magnetometer"]["rate_Hz"] / 2
+    )
     assert np.sqrt(np.mean(resid**2)) < 1.2 * noise + 1e-9
     raw_err = np.einsum("nij,nj->ni", R, raw) - B
     assert np.sqrt(np.mean(raw_err**2)) > 100 * noise  # the distortion was really there
@@ -64,17 +71,28 @@ def test_truth_is_the_world_at_the_sensor_on_the_same_rows():
 def test_run_writes_the_survey_files(tmp_path):
     out = tmp_path / "run"
     scen = tmp_path / "s.toml"
-    scen.write_text((ROOT / "scenarios" / "calm_lawnmower.toml").read_text().replace(
-        'description = "calm-water lawnmower, 20 m line spacing"',
-        'description = "short"\nmax_duration_s = 200.0'))
+    scen.write_text(
+        (ROOT / "scenarios" / "calm_lawnmower.toml")
+        .read_text()
+        .replace(
+            'description = "calm-water lawnmower, 20 m line spacing"',
+            'description = "short"\nmax_duration_s = 200.0',
+        )
+    )
     (tmp_path / "missions").mkdir()
-    r = subprocess.run([sys.executable, "-m", "asvsim", "run", str(scen), "--out", str(out), "--quiet"],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "asvsim", "run", str(scen), "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 0, r.stderr
     log = SurveyLog.read_csv(out / "log.csv")
     cols = list(log.columns)
     assert cols[: len(LOG_REQUIRED)] == list(LOG_REQUIRED)
-    truth = read_table(out / "truth.csv", ("time_s", "mag_n_nT", "mag_e_nT", "mag_d_nT", "F_nT", "D_deg", "I_deg"))
+    truth = read_table(
+        out / "truth.csv", ("time_s", "mag_n_nT", "mag_e_nT", "mag_d_nT", "F_nT", "D_deg", "I_deg")
+    )
     assert len(truth["time_s"]) == len(log)
     params = json.loads((out / "truth.json").read_text())
     assert {"magnetometer", "attitude", "gnss", "world"} <= set(params)
@@ -85,14 +103,23 @@ def test_run_writes_the_survey_files(tmp_path):
         assert (out / "figures" / fig).stat().st_size > 1000
 
 
-@pytest.mark.parametrize("table,needle", [("[world]\nmodel = 'WMM1900'\ndate = '2025-01-01'\n", "WMM1900"),
-                                          ("[world]\ndate = '2025-01-01'\n[sensors.magnetometer]\nbogus = 1\n", "bogus")])
+@pytest.mark.parametrize(
+    "table,needle",
+    [
+        ("[world]\nmodel = 'WMM1900'\ndate = '2025-01-01'\n", "WMM1900"),
+        ("[world]\ndate = '2025-01-01'\n[sensors.magnetometer]\nbogus = 1\n", "bogus"),
+    ],
+)
 def test_bad_world_or_sensor_keys_exit_2_and_write_nothing(tmp_path, table, needle):
     scen = tmp_path / "bad.toml"
     scen.write_text("[mission]\npattern = 'racetrack'\nlaps = 1\n" + table)
     out = tmp_path / "out"
-    r = subprocess.run([sys.executable, "-m", "asvsim", "run", str(scen), "--out", str(out)],
-                       capture_output=True, text=True, cwd=ROOT)
+    r = subprocess.run(
+        [sys.executable, "-m", "asvsim", "run", str(scen), "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
     assert not out.exists()

@@ -115,9 +115,16 @@ def test_differential_thrust_steady_turn_matches_balance():
         q, gam = u_**2 + v_**2, -math.atan2(v_, u_)  # still air seen from the moving craft
         tau += q * np.array([-wx * math.cos(gam), wy * math.sin(gam), wn * math.sin(2 * gam)])
         yr = 0.5 * (CO.Y_rdot + CO.N_vdot)
-        C = np.array([[0, -m * r_, CO.Y_vdot * v_ + yr * r_], [m * r_, 0, -CO.X_udot * u_],
-                      [-CO.Y_vdot * v_ - yr * r_, CO.X_udot * u_, 0]])
-        Dn = CO.D_linear @ nu - np.array([CO.X_uu * abs(u_) * u_, CO.Y_vv * abs(v_) * v_, CO.N_rr * abs(r_) * r_])
+        C = np.array(
+            [
+                [0, -m * r_, CO.Y_vdot * v_ + yr * r_],
+                [m * r_, 0, -CO.X_udot * u_],
+                [-CO.Y_vdot * v_ - yr * r_, CO.X_udot * u_, 0],
+            ]
+        )
+        Dn = CO.D_linear @ nu - np.array(
+            [CO.X_uu * abs(u_) * u_, CO.Y_vv * abs(v_) * v_, CO.N_rr * abs(r_) * r_]
+        )
         return C @ nu + Dn - tau
 
     sol = fsolve(residual, [u, v, r], xtol=1e-13)
@@ -206,5 +213,8 @@ def test_body_acceleration_jacobian_matches_finite_differences(u, v, r):
         dm = dp.copy()
         dp[j] += h
         dm[j] -= h
-        col = (np.array(body_acceleration(*dp, 10.0, -3.0, 5.0, PV)) - np.array(body_acceleration(*dm, 10.0, -3.0, 5.0, PV))) / (2 * h)
+        col = (
+            np.array(body_acceleration(*dp, 10.0, -3.0, 5.0, PV))
+            - np.array(body_acceleration(*dm, 10.0, -3.0, 5.0, PV))
+        ) / (2 * h)
         assert np.allclose(J[:, j], col, rtol=1e-4, atol=1e-7)

@@ -28,8 +28,11 @@ MAP_INPUT_METHOD = "affine"
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run, calibrate, map and report the five Jangseong tracks")
     p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--scenarios", default=str(Path(__file__).resolve().parents[2] / "scenarios"),
-                   help="folder holding jangseong_1..5.toml")
+    p.add_argument(
+        "--scenarios",
+        default=str(Path(__file__).resolve().parents[2] / "scenarios"),
+        help="folder holding jangseong_1..5.toml",
+    )
     return p
 
 
@@ -45,9 +48,9 @@ def _cli(args: list[str]) -> None:
 
 def merged_truth_grid(scenario: Scenario, logs: list[Path], out: Path) -> Path:
     """The truth grid of the site over the area all tracks cover (the world is shared)."""
+    from asvsim.field.world import write_truth_grid
     from asvsim.mission.survey import Survey, sensor_models, survey_grid
     from asvsim.mission.surveylog import read_table
-    from asvsim.field.world import write_truth_grid
 
     world = sensor_models(scenario, scenario.seed)[0]
     cols = [read_table(p, ("lat_deg", "lon_deg", "depth_m")) for p in logs]
@@ -72,13 +75,28 @@ def run(args) -> int:
         write_outputs(res, d)
         run_dirs.append(d)
         m = res.metrics
-        _step(f"{s.name}: {m['duration_s']:.0f} s, {m['distance_m']:.0f} m, cross-track RMSE "
-              f"{m['cross_track_rmse_m']:.2f} m, {m.get('magnetometer_samples', 0)} samples", t0)
+        _step(
+            f"{s.name}: {m['duration_s']:.0f} s, {m['distance_m']:.0f} m, cross-track RMSE "
+            f"{m['cross_track_rmse_m']:.2f} m, {m.get('magnetometer_samples', 0)} samples",
+            t0,
+        )
     for d in run_dirs:
         ref = json_reference(d)
         for method in CAL_METHODS:
-            _cli(["calibrate", str(d / "log.csv"), "--method", method, "--out", str(d / "calibration" / method),
-                  "--reference-ned", ",".join(f"{v:.3f}" for v in ref), "--truth", str(d / "truth.csv")])
+            _cli(
+                [
+                    "calibrate",
+                    str(d / "log.csv"),
+                    "--method",
+                    method,
+                    "--out",
+                    str(d / "calibration" / method),
+                    "--reference-ned",
+                    ",".join(f"{v:.3f}" for v in ref),
+                    "--truth",
+                    str(d / "truth.csv"),
+                ]
+            )
         _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)}", t0)
     truth = merged_truth_grid(scenarios[-1], [d / "log.csv" for d in run_dirs], out)
     calibrated = [str(d / "calibration" / MAP_INPUT_METHOD / "calibrated.csv") for d in run_dirs]

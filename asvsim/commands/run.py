@@ -40,7 +40,9 @@ def run(args) -> int:
     write_outputs(result, args.out)
     if not args.quiet:
         m = result.metrics
-        print(f"{scenario.name}: {m['duration_s']:.0f} s, {m['distance_m']:.0f} m, heading RMSE "
-              f"{m['heading_rmse_deg']:.2f} deg, cross-track RMSE {m['cross_track_rmse_m']:.2f} m, "
-              f"{m['waypoints_reached']}/{m['waypoints_total']} waypoints -> {args.out}")
+        print(
+            f"{scenario.name}: {m['duration_s']:.0f} s, {m['distance_m']:.0f} m, heading RMSE "
+            f"{m['heading_rmse_deg']:.2f} deg, cross-track RMSE {m['cross_track_rmse_m']:.2f} m, "
+            f"{m['waypoints_reached']}/{m['waypoints_total']} waypoints -> {args.out}"
+        )
     return 0

@@ -26,7 +26,9 @@ def _polygon_chords(poly: np.ndarray, offset: float) -> list[float]:
     return sorted(xs)
 
 
-def lawnmower(polygon_m: list, spacing_m: float, direction_rad: float, turn_side: str = "right") -> np.ndarray:
+def lawnmower(
+    polygon_m: list, spacing_m: float, direction_rad: float, turn_side: str = "right"
+) -> np.ndarray:
     """Waypoints of a lawnmower survey over a simple polygon.
 
     Parameters
@@ -72,8 +74,14 @@ def lawnmower(polygon_m: list, spacing_m: float, direction_rad: float, turn_side
     return uv_pts[:, :1] * along + side * uv_pts[:, 1:] * right
 
 
-def racetrack(center_m: tuple[float, float], length_m: float, width_m: float, direction_rad: float,
-              laps: int = 1, turn_points: int = 6) -> np.ndarray:
+def racetrack(
+    center_m: tuple[float, float],
+    length_m: float,
+    width_m: float,
+    direction_rad: float,
+    laps: int = 1,
+    turn_points: int = 6,
+) -> np.ndarray:
     """Waypoints of a racetrack flown clockwise (right turns) ``laps`` times.
 
     Returns

@@ -48,8 +48,15 @@ def tracking_metrics(track_cols: dict[str, np.ndarray], waypoints_reached: int, 
     }
 
 
-def true_tracking_errors(north_m: np.ndarray, east_m: np.ndarray, psi_rad: np.ndarray, psi_d_rad: np.ndarray,
-                         waypoint_index: np.ndarray, waypoints: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def true_tracking_errors(
+    north_m: np.ndarray,
+    east_m: np.ndarray,
+    psi_rad: np.ndarray,
+    psi_d_rad: np.ndarray,
+    waypoint_index: np.ndarray,
+    waypoints: np.ndarray,
+    start: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Heading error and cross-track error of the TRUE pose against the active leg.
 
     With navigation on an estimate, the controller's own errors are relative to where it

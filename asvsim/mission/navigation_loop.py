@@ -42,11 +42,17 @@ class NavigationRecord:
 def navigation_params(scenario, seed: int) -> tuple[NavigationParams, AttitudeSensorParams, GNSSParams]:
     """The EKF, FOG and GNSS parameters of a scenario (drawn exactly as the survey draws them)."""
     sensors = scenario.cfg["sensors"]
-    att = AttitudeSensorParams.from_config(sensors.get("attitude", {}), stream(seed, 0, "attitude"),
-                                           section=f"{scenario.where}: sensors.attitude")
-    gnss = GNSSParams.from_config(sensors.get("gnss", {}), stream(seed, 0, "gnss"),
-                                  section=f"{scenario.where}: sensors.gnss")
-    nav = NavigationParams.from_config(scenario.cfg["navigation"], gnss, att, section=f"{scenario.where}: navigation")
+    att = AttitudeSensorParams.from_config(
+        sensors.get("attitude", {}),
+        stream(seed, 0, "attitude"),
+        section=f"{scenario.where}: sensors.attitude",
+    )
+    gnss = GNSSParams.from_config(
+        sensors.get("gnss", {}), stream(seed, 0, "gnss"), section=f"{scenario.where}: sensors.gnss"
+    )
+    nav = NavigationParams.from_config(
+        scenario.cfg["navigation"], gnss, att, section=f"{scenario.where}: navigation"
+    )
     return nav, att, gnss
 
 
@@ -77,7 +83,9 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
         return body_acceleration_jacobian(nu[0], nu[1], nu[2], pv)
 
     x = batch.x[0]
-    x0 = np.array([x[X_N] + gnss_err[0, 0], x[X_E] + gnss_err[0, 1], x[X_PSI] + head_err[0], x[X_U], 0.0, 0.0])
+    x0 = np.array(
+        [x[X_N] + gnss_err[0, 0], x[X_E] + gnss_err[0, 1], x[X_PSI] + head_err[0], x[X_U], 0.0, 0.0]
+    )
     ekf = build_ekf(nav_params, accel, epoch, x0, jac)
     batch.nav[0] = ekf.x
     rec = np.zeros((1, batch.max_steps // batch.record_every + 2, NR))
@@ -99,8 +107,9 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
             ekf.update_attitude(psi_meas, x[X_R] + rate_err[j])
         else:
             an, ae = antenna_position(gnss.antenna_offset_m, x[X_N], x[X_E], x[X_PSI])
-            ekf.update_gnss_attitude(float(an) + gnss_err[j, 0], float(ae) + gnss_err[j, 1], psi_meas,
-                                     x[X_R] + rate_err[j])
+            ekf.update_gnss_attitude(
+                float(an) + gnss_err[j, 0], float(ae) + gnss_err[j, 1], psi_meas, x[X_R] + rate_err[j]
+            )
         batch.nav[0] = ekf.x
         t_filt += time.perf_counter() - t1
         times.append(batch.step * batch.dt)

@@ -12,10 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from asvsim.errors import ScenarioError
+from asvsim.errors import LogFormatError, ScenarioError
 from asvsim.geo import LocalFrame
 from asvsim.mission.surveylog import read_table
-from asvsim.errors import LogFormatError
 
 
 def _geojson_lonlat(doc: dict, path: Path) -> np.ndarray:
@@ -65,5 +64,7 @@ def load_plan(path: str | Path, frame: LocalFrame) -> np.ndarray:
     if len(wp) < 2:
         raise ScenarioError(f"{path}: a plan needs at least two waypoints")
     if not np.all(np.isfinite(wp)):
-        raise ScenarioError(f"{path}: waypoint {int(np.flatnonzero(~np.isfinite(wp).all(1))[0]) + 1} is not finite")
+        raise ScenarioError(
+            f"{path}: waypoint {int(np.flatnonzero(~np.isfinite(wp).all(1))[0]) + 1} is not finite"
+        )
     return wp

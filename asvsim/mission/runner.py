@@ -46,12 +46,30 @@ def track_table(scenario: Scenario, track: Track) -> dict[str, np.ndarray]:
     the controller's own (estimate-based) errors follow as extra columns.
     """
     c = track.columns
-    psi_e, cross = true_tracking_errors(c["north"], c["east"], c["psi"], c["psi_d"], c["waypoint_index"],
-                                        track.waypoints, track.extras["start"])
+    psi_e, cross = true_tracking_errors(
+        c["north"],
+        c["east"],
+        c["psi"],
+        c["psi_d"],
+        c["waypoint_index"],
+        track.waypoints,
+        track.extras["start"],
+    )
     lat, lon = scenario.frame.to_geodetic(c["north"], c["east"])
     v = scenario.cfg["vessel"]
-    roll, pitch = roll_pitch(c["t"], c["north"], c["east"], c["psi"], c["u_r"], c["r"], track.vessel,
-                             track.coeffs, track.waves, math.radians(v["heel_deg"]), math.radians(v["trim_deg"]))
+    roll, pitch = roll_pitch(
+        c["t"],
+        c["north"],
+        c["east"],
+        c["psi"],
+        c["u_r"],
+        c["r"],
+        track.vessel,
+        track.coeffs,
+        track.waves,
+        math.radians(v["heel_deg"]),
+        math.radians(v["trim_deg"]),
+    )
     return {
         "time_s": c["t"],
         "north_m": c["north"],
@@ -106,9 +124,14 @@ def run_mission(scenario: Scenario, seed: int | None = None, progress=None) -> M
     else:
         track = simulate(scenario, seed, progress)
     table = track_table(scenario, track)
-    errors = {"t": table["time_s"], "north": table["north_m"], "east": table["east_m"],
-              "psi_e": np.radians(table["heading_error_deg"]), "cross_track": table["cross_track_m"],
-              "energy_J": track.columns["energy_J"]}
+    errors = {
+        "t": table["time_s"],
+        "north": table["north_m"],
+        "east": table["east_m"],
+        "psi_e": np.radians(table["heading_error_deg"]),
+        "cross_track": table["cross_track_m"],
+        "energy_J": track.columns["energy_J"],
+    }
     metrics = tracking_metrics(errors, track.waypoints_reached, len(track.waypoints))
     metrics["navigation"] = "ekf" if nav_record is not None else "perfect"
     if nav_record is not None:

@@ -154,9 +154,17 @@ class Scenario:
             except ScenarioError as exc:
                 raise ScenarioError(f"{self.where}: {exc}") from None
         if pattern == "lawnmower":
-            return lawnmower(m["polygon_m"], m["line_spacing_m"], math.radians(m["line_direction_deg"]), m["turn_side"])
-        return racetrack(m["center_m"][0], m["length_m"], m["width_m"], math.radians(m["direction_deg"]),
-                         m["laps"], m["turn_points"])
+            return lawnmower(
+                m["polygon_m"], m["line_spacing_m"], math.radians(m["line_direction_deg"]), m["turn_side"]
+            )
+        return racetrack(
+            m["center_m"][0],
+            m["length_m"],
+            m["width_m"],
+            math.radians(m["direction_deg"]),
+            m["laps"],
+            m["turn_points"],
+        )
 
     @property
     def speed_mps(self) -> float:

@@ -15,7 +15,7 @@ from typing import Any
 
 from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import GUIDANCE_LAWS
-from asvsim.vessel.params import KNOT_MPS, PRESETS, KRISO, VesselParams
+from asvsim.vessel.params import KNOT_MPS, KRISO, PRESETS, VesselParams
 
 PATTERNS = ("file", "lawnmower", "racetrack")
 TURN_SIDES = ("right", "left")
@@ -44,18 +44,39 @@ def _vessel_keys() -> dict[str, Key]:
     }
     for f in dataclasses.fields(VesselParams):
         if f.type in ("float", float) and f.name not in ("water_density_kgpm3",):
-            keys[f.name] = Key(float, None, f"override of the preset's {f.name.replace('_', ' ')} "
-                               f"(kriso: {getattr(KRISO, f.name):g})", _unit_of(f.name), 0.0, None,
-                               lo_open=f.name not in ("cg_height_above_waterline_m",
-                                                      "idle_current_A", "appendage_drag_area_m2",
-                                                      "wind_cn", "payload_mass_kg"))
-    keys["water_density_kgpm3"] = Key(float, None, "water density (fresh 1000, sea 1025)", "kg/m^3", 990, 1050)
+            keys[f.name] = Key(
+                float,
+                None,
+                f"override of the preset's {f.name.replace('_', ' ')} (kriso: {getattr(KRISO, f.name):g})",
+                _unit_of(f.name),
+                0.0,
+                None,
+                lo_open=f.name
+                not in (
+                    "cg_height_above_waterline_m",
+                    "idle_current_A",
+                    "appendage_drag_area_m2",
+                    "wind_cn",
+                    "payload_mass_kg",
+                ),
+            )
+    keys["water_density_kgpm3"] = Key(
+        float, None, "water density (fresh 1000, sea 1025)", "kg/m^3", 990, 1050
+    )
     return keys
 
 
 def _unit_of(name: str) -> str:
-    for suffix, unit in (("_m2", "m^2"), ("_m", "m"), ("_kg", "kg"), ("_N", "N"), ("_s", "s"),
-                         ("_mps", "m/s"), ("_A", "A"), ("_V", "V")):
+    for suffix, unit in (
+        ("_m2", "m^2"),
+        ("_m", "m"),
+        ("_kg", "kg"),
+        ("_N", "N"),
+        ("_s", "s"),
+        ("_mps", "m/s"),
+        ("_A", "A"),
+        ("_V", "V"),
+    ):
         if name.endswith(suffix):
             return unit
     return "-"
@@ -67,25 +88,43 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "description": Key(str, "", "free text"),
         "seed": Key(int, 0, "random seed: fixes the whole run bit for bit", "", 0, 2**32 - 1),
         "dt_s": Key(float, 0.05, "integration and control step", "s", 0.001, 0.5),
-        "record_rate_Hz": Key(float, 10.0, "rate of track.csv rows (and of the magnetometer log)", "Hz", 0.1, 1000),
-        "max_duration_s": Key(float, 14400.0, "stop the run at this time even if waypoints remain", "s", 1, 172800),
+        "record_rate_Hz": Key(
+            float, 10.0, "rate of track.csv rows (and of the magnetometer log)", "Hz", 0.1, 1000
+        ),
+        "max_duration_s": Key(
+            float, 14400.0, "stop the run at this time even if waypoints remain", "s", 1, 172800
+        ),
     },
     "location": {
-        "lat_deg": Key(float, 35.0 + 21 / 60 + 30.2 / 3600, "latitude of the local-frame origin", "deg", -89, 89),
-        "lon_deg": Key(float, 126.0 + 49 / 60 + 17.7 / 3600, "longitude of the local-frame origin", "deg", -180, 180),
+        "lat_deg": Key(
+            float, 35.0 + 21 / 60 + 30.2 / 3600, "latitude of the local-frame origin", "deg", -89, 89
+        ),
+        "lon_deg": Key(
+            float, 126.0 + 49 / 60 + 17.7 / 3600, "longitude of the local-frame origin", "deg", -180, 180
+        ),
     },
     "mission": {
         "pattern": Key(str, "file", "how the waypoints are made", choices=PATTERNS),
-        "plan": Key(str, "", "waypoint file (CSV lat_deg,lon_deg or north_m,east_m; or GeoJSON), "
-                    "relative to the scenario file; pattern = file"),
+        "plan": Key(
+            str,
+            "",
+            "waypoint file (CSV lat_deg,lon_deg or north_m,east_m; or GeoJSON), "
+            "relative to the scenario file; pattern = file",
+        ),
         "speed_kn": Key(float, 1.5, "speed set-point", "kn", 0.1, 5),
-        "start": Key(str, "first_waypoint", "start at the first waypoint heading to the second, or at start_m",
-                     choices=("first_waypoint", "start_m")),
+        "start": Key(
+            str,
+            "first_waypoint",
+            "start at the first waypoint heading to the second, or at start_m",
+            choices=("first_waypoint", "start_m"),
+        ),
         "start_m": Key("points", [[0.0, 0.0]], "start position [[north, east]] when start = start_m", "m"),
         "start_heading_deg": Key(float, 0.0, "initial heading when start = start_m", "deg", -360, 360),
         "polygon_m": Key("points", [], "survey area [[north, east], ...] (lawnmower)", "m"),
         "line_spacing_m": Key(float, 20.0, "lawnmower line spacing", "m", 0.5, 10000, lo_open=True),
-        "line_direction_deg": Key(float, 0.0, "lawnmower line heading, clockwise from north", "deg", -360, 360),
+        "line_direction_deg": Key(
+            float, 0.0, "lawnmower line heading, clockwise from north", "deg", -360, 360
+        ),
         "turn_side": Key(str, "right", "side of the first lawnmower turn", choices=TURN_SIDES),
         "center_m": Key("points", [[0.0, 0.0]], "racetrack centre [[north, east]]", "m"),
         "length_m": Key(float, 200.0, "racetrack straight length", "m", 1, 100000),
@@ -115,8 +154,12 @@ SCHEMA: dict[str, dict[str, Key]] = {
     "environment": {
         "current_speed_mps": Key(float, 0.0, "mean current speed", "m/s", 0, 3),
         "current_direction_deg": Key(float, 0.0, "direction the current flows toward", "deg", -360, 360),
-        "current_variation": Key(float, 0.0, "relative amplitude of slow current-speed variation", "-", 0, 0.5),
-        "current_direction_variation_deg": Key(float, 0.0, "amplitude of slow current-direction swing", "deg", 0, 90),
+        "current_variation": Key(
+            float, 0.0, "relative amplitude of slow current-speed variation", "-", 0, 0.5
+        ),
+        "current_direction_variation_deg": Key(
+            float, 0.0, "amplitude of slow current-direction swing", "deg", 0, 90
+        ),
         "current_period_s": Key(float, 1800.0, "period of the slowest current variation", "s", 10, 1e6),
         "wind_speed_mps": Key(float, 0.0, "mean wind speed", "m/s", 0, 30),
         "wind_direction_deg": Key(float, 0.0, "direction the wind comes from", "deg", -360, 360),
@@ -155,8 +198,11 @@ def _check_value(table: str, name: str, key: Key, value: Any, where: str) -> Any
             raise ScenarioError(f"{label} = {value!r}: expected true or false")
     elif key.kind == "points":
         ok = isinstance(value, list) and all(
-            isinstance(p, list) and len(p) == 2 and all(isinstance(c, (int, float)) and not isinstance(c, bool)
-                                                        and math.isfinite(c) for c in p) for p in value)
+            isinstance(p, list)
+            and len(p) == 2
+            and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p)
+            for p in value
+        )
         if not ok:
             raise ScenarioError(f"{label}: expected a list of [north_m, east_m] pairs")
         value = [[float(a), float(b)] for a, b in value]
@@ -203,7 +249,9 @@ def validate(raw: dict, where: str = "scenario") -> dict[str, dict[str, Any]]:
         body = raw.get(table, {})
         unknown = sorted(set(body) - set(keys))
         if unknown:
-            raise ScenarioError(f"{where}: unknown key [{table}] {unknown[0]}; see docs/scenarios.md for the allowed keys")
+            raise ScenarioError(
+                f"{where}: unknown key [{table}] {unknown[0]}; see docs/scenarios.md for the allowed keys"
+            )
         out[table] = {
             name: (_check_value(table, name, key, body[name], where) if name in body else key.default)
             for name, key in keys.items()
@@ -248,7 +296,12 @@ def schema_markdown() -> str:
         "",
     ]
     for table, keys in SCHEMA.items():
-        lines += [f"## [{table}]", "", "| key | type | default | unit | allowed | meaning |", "|---|---|---|---|---|---|"]
+        lines += [
+            f"## [{table}]",
+            "",
+            "| key | type | default | unit | allowed | meaning |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, k in keys.items():
             kind = k.kind if isinstance(k.kind, str) else k.kind.__name__
             if k.choices:
@@ -259,7 +312,11 @@ def schema_markdown() -> str:
                 allowed = f"{'(' if k.lo_open else '['}{lo}, {hi}]"
             else:
                 allowed = ""
-            default = "preset" if k.default is None else (f"`{k.default!r}`" if not isinstance(k.default, float) else f"{k.default:g}")
+            default = (
+                "preset"
+                if k.default is None
+                else (f"`{k.default!r}`" if not isinstance(k.default, float) else f"{k.default:g}")
+            )
             lines.append(f"| `{name}` | {kind} | {default} | {k.unit} | {allowed} | {k.doc} |")
         lines.append("")
     lines.append(f"Speeds in knots convert with 1 kn = {KNOT_MPS} m/s.")

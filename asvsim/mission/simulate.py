@@ -15,10 +15,31 @@ import numpy as np
 
 from asvsim.control.laws import C_FF_U, C_FF_UU, C_I_MAX, C_KD_PSI, C_KI_U, C_KP_PSI, C_KP_U, C_N_MAX, NC, NK
 from asvsim.guidance.laws import (
-    G_ACCEPT, G_BLEND_PSI, G_BLEND_S, G_CT_GAIN, G_ILOS_GAIN, G_LAW, G_LOOKAHEAD, G_SPEED,
-    GUIDANCE_LAWS, NG, NS, S_DONE, S_K, S_LE, S_LN, S_PE, S_PN,
+    G_ACCEPT,
+    G_BLEND_PSI,
+    G_BLEND_S,
+    G_CT_GAIN,
+    G_ILOS_GAIN,
+    G_LAW,
+    G_LOOKAHEAD,
+    G_SPEED,
+    GUIDANCE_LAWS,
+    NG,
+    NS,
+    S_DONE,
+    S_K,
+    S_LE,
+    S_LN,
+    S_PE,
+    S_PN,
 )  # fmt: skip
-from asvsim.mission.kernel import NR, PARALLEL_MIN_VESSELS, RECORD_NAMES, run_closed_loop, run_closed_loop_parallel
+from asvsim.mission.kernel import (
+    NR,
+    PARALLEL_MIN_VESSELS,
+    RECORD_NAMES,
+    run_closed_loop,
+    run_closed_loop_parallel,
+)
 from asvsim.mission.scenario import Scenario
 from asvsim.rng import stream
 from asvsim.vessel.disturbances import NE, NW, draw_tables
@@ -99,8 +120,9 @@ def _pad(rows: list[np.ndarray], width: int) -> np.ndarray:
     return out
 
 
-def build_batch(scenarios: list[Scenario], seeds: list[int] | None = None,
-                vessel_indices: list[int] | None = None) -> Batch:
+def build_batch(
+    scenarios: list[Scenario], seeds: list[int] | None = None, vessel_indices: list[int] | None = None
+) -> Batch:
     """Kernel arrays for a list of scenarios (one vessel each).
 
     Parameters
@@ -178,8 +200,14 @@ def build_batch(scenarios: list[Scenario], seeds: list[int] | None = None,
     )  # fmt: skip
 
 
-def advance(batch: Batch, n_steps: int, rec: np.ndarray | None = None, n_rec: np.ndarray | None = None,
-            use_nav: bool = False, stop_when_done: bool = True) -> int:
+def advance(
+    batch: Batch,
+    n_steps: int,
+    rec: np.ndarray | None = None,
+    n_rec: np.ndarray | None = None,
+    use_nav: bool = False,
+    stop_when_done: bool = True,
+) -> int:
     """Step the batch ``n_steps`` steps in place; returns how many vessels are still running."""
     if rec is None:
         rec, n_rec, every = np.zeros((batch.n, 0, NR)), np.zeros(batch.n, np.int64), 0

@@ -29,8 +29,13 @@ from asvsim.io import write_json
 from asvsim.mission.surveylog import write_table
 from asvsim.rng import stream
 from asvsim.sensors import (
-    AttitudeSensorParams, GNSSParams, MagnetometerParams, calibration_truth, measure_attitude,
-    measure_gnss, measure_magnetometer,
+    AttitudeSensorParams,
+    GNSSParams,
+    MagnetometerParams,
+    calibration_truth,
+    measure_attitude,
+    measure_gnss,
+    measure_magnetometer,
 )  # fmt: skip
 
 GRID_MARGIN_M = 20.0
@@ -53,14 +58,18 @@ def _sensor_table(scenario, name: str) -> dict:
     sensors = scenario.cfg["sensors"]
     unknown = sorted(set(sensors) - {"magnetometer", "attitude", "gnss"})
     if unknown:
-        raise ScenarioError(f"{scenario.where}: unknown table [sensors.{unknown[0]}]; allowed: magnetometer, attitude, gnss")
+        raise ScenarioError(
+            f"{scenario.where}: unknown table [sensors.{unknown[0]}]; allowed: magnetometer, attitude, gnss"
+        )
     table = sensors.get(name, {})
     if not isinstance(table, dict):
         raise ScenarioError(f"{scenario.where}: [sensors.{name}] must be a table")
     return table
 
 
-def sensor_models(scenario, seed: int) -> tuple[MagneticWorld, MagnetometerParams, AttitudeSensorParams, GNSSParams]:
+def sensor_models(
+    scenario, seed: int
+) -> tuple[MagneticWorld, MagnetometerParams, AttitudeSensorParams, GNSSParams]:
     """The world and sensor parameters of a scenario, drawn from the run's seed.
 
     Raises
@@ -69,14 +78,20 @@ def sensor_models(scenario, seed: int) -> tuple[MagneticWorld, MagnetometerParam
         For any bad key or value in [world] or [sensors.*] (naming the file and the key).
     """
     where = scenario.where
-    world = MagneticWorld.from_config(scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"),
-                                      where=f"{where}: world")
-    mag = MagnetometerParams.from_config(_sensor_table(scenario, "magnetometer"), stream(seed, 0, "magnetometer"),
-                                         section=f"{where}: sensors.magnetometer")
-    att = AttitudeSensorParams.from_config(_sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"),
-                                           section=f"{where}: sensors.attitude")
-    gnss = GNSSParams.from_config(_sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"),
-                                  section=f"{where}: sensors.gnss")
+    world = MagneticWorld.from_config(
+        scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"), where=f"{where}: world"
+    )
+    mag = MagnetometerParams.from_config(
+        _sensor_table(scenario, "magnetometer"),
+        stream(seed, 0, "magnetometer"),
+        section=f"{where}: sensors.magnetometer",
+    )
+    att = AttitudeSensorParams.from_config(
+        _sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"), section=f"{where}: sensors.attitude"
+    )
+    gnss = GNSSParams.from_config(
+        _sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"), section=f"{where}: sensors.gnss"
+    )
     return world, mag, att, gnss
 
 
@@ -105,18 +120,23 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
     yaw = _resample(t, t_track, yaw_unwrapped)
     north = _resample(t, t_track, table["north_m"])
     east = _resample(t, t_track, table["east_m"])
-    currents = np.column_stack([_resample(t, t_track, table[c]) for c in ("current_port_A", "current_stbd_A")])
+    currents = np.column_stack(
+        [_resample(t, t_track, table[c]) for c in ("current_port_A", "current_stbd_A")]
+    )
     thrusts = [_resample(t, t_track, table[c]) for c in ("thrust_port_N", "thrust_stbd_N")]
     R_nb = euler_to_dcm(roll, pitch, yaw)
     sensor = np.column_stack([north, east, np.zeros_like(t)]) + R_nb @ mag.lever_arm_m
     B = world.field_ned(sensor, t)
-    raw = measure_magnetometer(mag, R_nb, B, currents if mag.n_currents else None, t, stream(seed, 0, "magnetometer"))
+    raw = measure_magnetometer(
+        mag, R_nb, B, currents if mag.n_currents else None, t, stream(seed, 0, "magnetometer")
+    )
     euler_meas = measure_attitude(att, np.column_stack([roll, pitch, yaw]), stream(seed, 0, "attitude"), t)
     at_sensor = dataclasses.replace(gnss, antenna_offset_m=np.zeros(3))  # position of the sensor itself
-    gn, ge, valid = measure_gnss(at_sensor,
-                                 sensor[:, 0], sensor[:, 1], yaw, t, stream(seed, 0, "gnss"))
+    gn, ge, valid = measure_gnss(at_sensor, sensor[:, 0], sensor[:, 1], yaw, t, stream(seed, 0, "gnss"))
     if not np.any(valid):
-        raise ScenarioError(f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s")
+        raise ScenarioError(
+            f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s"
+        )
     gn = np.interp(t, t[valid], gn[valid])
     ge = np.interp(t, t[valid], ge[valid])
     lat, lon = scenario.frame.to_geodetic(gn, ge)
@@ -191,5 +211,7 @@ def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> l
         from asvsim import plots
 
         paths += plots.magnetometer_figures(survey.log, out / "figures")
-        paths.append(plots.raw_ned_figure(survey.log, survey.truth_params["reference_ned_nT"], out / "figures"))
+        paths.append(
+            plots.raw_ned_figure(survey.log, survey.truth_params["reference_ned_nT"], out / "figures")
+        )
     return paths

@@ -76,9 +76,7 @@ def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[
         raise LogFormatError(f"{path}: missing column(s) {', '.join(missing)}")
     for i, r in enumerate(rows):
         if len(r) != len(header):
-            raise LogFormatError(
-                f"{path}: row {i + 2} has {len(r)} fields, the header has {len(header)}"
-            )
+            raise LogFormatError(f"{path}: row {i + 2} has {len(r)} fields, the header has {len(header)}")
     if not rows:
         raise LogFormatError(f"{path}: no data rows")
     cols = list(zip(*rows, strict=True))

@@ -6,7 +6,6 @@ import datetime
 import math
 from typing import Any
 
-
 _ESCAPES = {"\\": "\\\\", '"': '\\"', "\n": "\\n", "\t": "\\t", "\r": "\\r"}
 
 
@@ -25,7 +24,9 @@ def _value(v: Any) -> str:
             raise ValueError(f"cannot write {v!r} to TOML")
         return repr(v)
     if isinstance(v, str):
-        return '"' + "".join(_ESCAPES.get(ch, ch if ch.isprintable() else _unicode_escape(ch)) for ch in v) + '"'
+        return (
+            '"' + "".join(_ESCAPES.get(ch, ch if ch.isprintable() else _unicode_escape(ch)) for ch in v) + '"'
+        )
     if isinstance(v, (datetime.date, datetime.time)):
         return v.isoformat()
     if isinstance(v, (list, tuple)):

@@ -36,9 +36,19 @@ def _response(omega_e: np.ndarray, period_s: float, damping: float) -> np.ndarra
     return np.where(omega_e < 0, np.conj(h), h)
 
 
-def roll_pitch(time_s: np.ndarray, north_m: np.ndarray, east_m: np.ndarray, psi_rad: np.ndarray,
-               u_mps: np.ndarray, r_radps: np.ndarray, vessel: VesselParams, coeffs: Coefficients,
-               waves: np.ndarray, heel_rad: float = 0.0, trim_rad: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+def roll_pitch(
+    time_s: np.ndarray,
+    north_m: np.ndarray,
+    east_m: np.ndarray,
+    psi_rad: np.ndarray,
+    u_mps: np.ndarray,
+    r_radps: np.ndarray,
+    vessel: VesselParams,
+    coeffs: Coefficients,
+    waves: np.ndarray,
+    heel_rad: float = 0.0,
+    trim_rad: float = 0.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Roll and pitch (rad) along a track.
 
     Parameters

@@ -94,8 +94,10 @@ def jonswap(omega: np.ndarray, hs: float, tp: float, gamma: float = JONSWAP_GAMM
     """JONSWAP spectral density S(omega) (m^2 s / rad), normalised so that 4 sqrt(m0) = H_s."""
     wp = 2 * np.pi / tp
     sigma = np.where(omega <= wp, 0.07, 0.09)
-    shape = np.exp(-1.25 * (wp / omega) ** 4) / omega**5 * gamma ** np.exp(
-        -((omega - wp) ** 2) / (2 * sigma**2 * wp**2)
+    shape = (
+        np.exp(-1.25 * (wp / omega) ** 4)
+        / omega**5
+        * gamma ** np.exp(-((omega - wp) ** 2) / (2 * sigma**2 * wp**2))
     )
     w = np.linspace(0.2 * wp, 6 * wp, 4000)
     sw = np.where(w <= wp, 0.07, 0.09)
@@ -120,8 +122,9 @@ class DisturbanceTables:
     current: np.ndarray
 
 
-def draw_tables(env: Environment, vessel: VesselParams, coeffs: Coefficients,
-                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def draw_tables(
+    env: Environment, vessel: VesselParams, coeffs: Coefficients, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Draw one vessel's disturbance components from ``rng``.
 
     Returns
@@ -155,14 +158,23 @@ def draw_tables(env: Environment, vessel: VesselParams, coeffs: Coefficients,
         for i in range(K):
             while True:
                 d = rng.uniform(-1.0, 1.0) * env.wave_spread_rad
-                if env.wave_spread_rad == 0 or rng.uniform() <= math.cos(0.5 * np.pi * d / env.wave_spread_rad) ** 2:
+                if (
+                    env.wave_spread_rad == 0
+                    or rng.uniform() <= math.cos(0.5 * np.pi * d / env.wave_spread_rad) ** 2
+                ):
                     spread[i] = d
                     break
         travel = env.wave_direction_rad + np.pi + spread  # waves travel away from where they come
-        waves = np.column_stack([
-            g * k * zeta * np.exp(-k * T / 2.0), omega, k, travel,
-            rng.uniform(0.0, 2 * np.pi, K), zeta,
-        ])
+        waves = np.column_stack(
+            [
+                g * k * zeta * np.exp(-k * T / 2.0),
+                omega,
+                k,
+                travel,
+                rng.uniform(0.0, 2 * np.pi, K),
+                zeta,
+            ]
+        )
         sc[E_DRIFT] = np.sum(0.5 * rho * g * zeta**2 * drift_reflection(k, vessel.demihull_beam_m, T))
         sc[E_DRIFT_DIR] = env.wave_direction_rad + np.pi
     else:
@@ -181,8 +193,10 @@ def draw_tables(env: Environment, vessel: VesselParams, coeffs: Coefficients,
     else:
         gusts = np.zeros((0, 3))
     # slow current variation
-    if env.current_speed_mps > 0 and env.current_components > 0 and (
-        env.current_variation > 0 or env.current_direction_variation_rad > 0
+    if (
+        env.current_speed_mps > 0
+        and env.current_components > 0
+        and (env.current_variation > 0 or env.current_direction_variation_rad > 0)
     ):
         K = env.current_components
         periods = env.current_period_s / np.arange(1, K + 1)
@@ -230,7 +244,9 @@ def wave_load(t, north, east, psi, sc, waves):
     h = sc[E_HALF_L]
     for i in range(waves.shape[0]):
         k, beta = waves[i, W_K], waves[i, W_BETA]
-        theta = waves[i, W_OMEGA] * t - k * (north * math.cos(beta) + east * math.sin(beta)) + waves[i, W_PHASE]
+        theta = (
+            waves[i, W_OMEGA] * t - k * (north * math.cos(beta) + east * math.sin(beta)) + waves[i, W_PHASE]
+        )
         br = beta - psi
         cb, sb = math.cos(br), math.sin(br)
         kh = k * cb * h

@@ -56,7 +56,6 @@ from asvsim.vessel.layout import (
     P_YVV,
     X_CP,
     X_CS,
-    X_EJ,
     X_PSI,
     X_R,
     X_U,
@@ -82,8 +81,10 @@ def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, 
     if q == 0.0:
         return 0.0, 0.0, 0.0
     gamma = -math.atan2(v_rw, u_rw)
-    return -pv[P_WX] * q * math.cos(gamma), pv[P_WY] * q * math.sin(gamma), pv[P_WN] * q * math.sin(
-        2.0 * gamma
+    return (
+        -pv[P_WX] * q * math.cos(gamma),
+        pv[P_WY] * q * math.sin(gamma),
+        pv[P_WN] * q * math.sin(2.0 * gamma),
     )
 
 
@@ -135,7 +136,11 @@ def body_acceleration_jacobian(u, v, r, pv):
     J = np.empty((3, 3))
     for a in range(3):
         for b in range(3):
-            J[a, b] = pv[P_MI00 + 3 * a] * g[0, b] + pv[P_MI00 + 3 * a + 1] * g[1, b] + pv[P_MI00 + 3 * a + 2] * g[2, b]
+            J[a, b] = (
+                pv[P_MI00 + 3 * a] * g[0, b]
+                + pv[P_MI00 + 3 * a + 1] * g[1, b]
+                + pv[P_MI00 + 3 * a + 2] * g[2, b]
+            )
     return J
 
 
@@ -175,8 +180,14 @@ def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n
     out[8] = pv[P_VBUS] * (current_A(x[X_CP], u, pv) + current_A(x[X_CS], u, pv))
 
 
-def state_derivative(x: np.ndarray, pv: np.ndarray, cmd=(0.0, 0.0), current_ned=(0.0, 0.0),
-                     wave_body=(0.0, 0.0, 0.0), wind_ned=(0.0, 0.0)) -> np.ndarray:
+def state_derivative(
+    x: np.ndarray,
+    pv: np.ndarray,
+    cmd=(0.0, 0.0),
+    current_ned=(0.0, 0.0),
+    wave_body=(0.0, 0.0, 0.0),
+    wind_ned=(0.0, 0.0),
+) -> np.ndarray:
     """Python-friendly wrapper of :func:`derivative` for one vessel (tests, EKF, analysis).
 
     Returns
@@ -185,7 +196,18 @@ def state_derivative(x: np.ndarray, pv: np.ndarray, cmd=(0.0, 0.0), current_ned=
         d/dt of the state.
     """
     out = np.empty(NX)
-    derivative(np.asarray(x, float), pv, float(cmd[0]), float(cmd[1]), float(current_ned[0]),
-               float(current_ned[1]), float(wave_body[0]), float(wave_body[1]),
-               float(wave_body[2]), float(wind_ned[0]), float(wind_ned[1]), out)
+    derivative(
+        np.asarray(x, float),
+        pv,
+        float(cmd[0]),
+        float(cmd[1]),
+        float(current_ned[0]),
+        float(current_ned[1]),
+        float(wave_body[0]),
+        float(wave_body[1]),
+        float(wave_body[2]),
+        float(wind_ned[0]),
+        float(wind_ned[1]),
+        out,
+    )
     return out

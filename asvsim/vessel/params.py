@@ -47,7 +47,8 @@ class VesselParams:
     """Principal particulars of a twin-hull ASV with two fixed thrusters.
 
     Every field is a physical quantity with its unit in the name; dimensionless empirical
-    coefficients say so. Frames: body FRD, thrusters at +-y_thruster_m off the centreline, thrust along body x.
+    coefficients say so. Frames: body FRD; thrusters at +-y_thruster_m off the centreline,
+    thrust along body x.
     """
 
     name: str
@@ -245,7 +246,7 @@ def derive_coefficients(p: VesselParams) -> Coefficients:
     int_x3 = 2.0 * (L / 2) ** 4 / 4.0  # integral of |x|^3 over the hull
     N_rr_cf = -0.5 * rho * cd * 2.0 * T * int_x3
     # each hull's surge drag at lever arm yh opposes yaw: u_hull = +-yh r
-    N_r_hulls = -yh**2 * d1  # two hulls, each carrying half of d1
+    N_r_hulls = -(yh**2) * d1  # two hulls, each carrying half of d1
     N_rr_hulls = -(yh**3) * d2  # two hulls, each carrying half of d2
     # hydrostatics of the twin hull
     Cw, b = p.waterplane_coefficient, p.demihull_beam_m
