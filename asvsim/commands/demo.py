@@ -13,12 +13,6 @@ import argparse
 import time
 from pathlib import Path
 
-import numpy as np
-
-from asvsim.cli import main as cli_main
-from asvsim.mission.runner import run_mission, write_outputs
-from asvsim.mission.scenario import Scenario
-
 TRACKS = tuple(f"jangseong_{i}" for i in range(1, 6))
 CAL_METHODS = ("2d", "3d", "affine")
 MAP_METHODS = ("gp", "linear", "spline")
@@ -41,13 +35,17 @@ def _step(msg: str, t0: float) -> None:
 
 
 def _cli(args: list[str]) -> None:
+    from asvsim.cli import main as cli_main
+
     rc = cli_main(args)
     if rc != 0:
         raise SystemExit(rc)
 
 
-def merged_truth_grid(scenario: Scenario, logs: list[Path], out: Path) -> Path:
+def merged_truth_grid(scenario, logs: list[Path], out: Path) -> Path:
     """The truth grid of the site over the area all tracks cover (the world is shared)."""
+    import numpy as np
+
     from asvsim.field.world import write_truth_grid
     from asvsim.mission.survey import Survey, sensor_models, survey_grid
     from asvsim.mission.surveylog import read_table
@@ -64,6 +62,9 @@ def merged_truth_grid(scenario: Scenario, logs: list[Path], out: Path) -> Path:
 
 
 def run(args) -> int:
+    from asvsim.mission.runner import run_mission, write_outputs
+    from asvsim.mission.scenario import Scenario
+
     t0 = time.perf_counter()
     out = Path(args.out)
     scen_dir = Path(args.scenarios)

@@ -5,9 +5,6 @@ from __future__ import annotations
 import argparse
 import sys
 
-from asvsim.mission.runner import run_mission, write_outputs
-from asvsim.mission.scenario import Scenario
-
 PROGRESS_MIN_STEPS = 20000
 
 
@@ -21,6 +18,9 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from asvsim.mission.runner import run_mission, write_outputs
+    from asvsim.mission.scenario import Scenario
+
     scenario = Scenario.load(args.scenario)  # every input error surfaces before any output
     bar = None
     progress = None
