@@ -1,0 +1,91 @@
+"""Map figures (matplotlib, headless: Figure + Agg canvas, no pyplot state)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import xarray as xr
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from numpy.typing import ArrayLike
+
+from asvsim.io import atomic_path
+
+#: Most samples drawn in a track figure (every k-th beyond).
+MAX_TRACK_POINTS = 20000
+DPI = 120
+
+
+def _save(fig: Figure, path: str | os.PathLike) -> None:
+    FigureCanvasAgg(fig)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=DPI)
+
+
+def track_map_figure(
+    path: str | os.PathLike,
+    easting_m: ArrayLike,
+    northing_m: ArrayLike,
+    F_nT: ArrayLike,
+    title: str = "",
+) -> None:
+    """The sparse track map: samples at their UTM positions coloured by F (nT)."""
+    e, n, F = (np.asarray(a, float) for a in (easting_m, northing_m, F_nT))
+    k = max(1, int(np.ceil(e.size / MAX_TRACK_POINTS)))
+    e0, n0 = np.floor(e.min()), np.floor(n.min())
+    fig = Figure(figsize=(6.5, 5.5))
+    ax = fig.add_subplot()
+    sc = ax.scatter(e[::k] - e0, n[::k] - n0, c=F[::k], s=2, cmap="viridis", rasterized=True)
+    fig.colorbar(sc, ax=ax, label="F (nT)")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"easting - {e0:.0f} (m)")
+    ax.set_ylabel(f"northing - {n0:.0f} (m)")
+    ax.set_title(title or "track samples coloured by F")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | None = None) -> None:
+    """The interpolated F map and its posterior std (cells outside the mask greyed)."""
+    e = ds["easting_m"].values
+    n = ds["northing_m"].values
+    e0, n0 = np.floor(e.min()), np.floor(n.min())
+    ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
+    mask = ds["mask"].values.astype(bool)
+    fig = Figure(figsize=(12, 5.2))
+    panels = (("F_nT", "F (nT)", "viridis"), ("F_std_nT", "posterior std of F (nT)", "magma"))
+    for k, (name, label, cmap) in enumerate(panels):
+        ax = fig.add_subplot(1, 2, k + 1)
+        v = ds[name].values
+        shown = np.where(mask, v, np.nan)
+        if not np.any(np.isfinite(shown)):
+            ax.text(
+                0.5,
+                0.5,
+                f"{name}: not available for this method",
+                ha="center",
+                transform=ax.transAxes,
+            )
+        else:
+            im = ax.imshow(shown, origin="lower", extent=ext, cmap=cmap, interpolation="nearest")
+            fig.colorbar(im, ax=ax, label=label)
+        ax.imshow(
+            np.where(mask, np.nan, 1.0),
+            origin="lower",
+            extent=ext,
+            cmap="Greys",
+            vmin=0,
+            vmax=3,
+            interpolation="nearest",
+        )
+        if track_xy is not None:
+            t = np.asarray(track_xy, float)
+            s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
+            ax.plot(t[::s, 0] - e0, t[::s, 1] - n0, ",", color="w", alpha=0.5)
+        ax.set_aspect("equal")
+        ax.set_xlabel(f"easting - {e0:.0f} (m)")
+        ax.set_ylabel(f"northing - {n0:.0f} (m)")
+        ax.set_title(f"{label}, method {ds.attrs.get('method', '?')}")
+    fig.tight_layout()
+    _save(fig, path)

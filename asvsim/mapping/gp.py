@@ -1,0 +1,806 @@
+"""Gaussian-process gridding of scattered track samples, exact and tiled.
+
+Model: ``y_i = mu + f(x_i) + e_i`` with a constant prior mean ``mu``, a zero-mean GP ``f``
+with the squared-exponential kernel ``k(r) = s^2 exp(-r^2 / (2 l^2))`` and white noise
+``e_i ~ N(0, sigma_n^2)``. ``s``, ``l`` and ``sigma_n`` maximise the log marginal likelihood
+(L-BFGS-B on log-parameters with the analytic gradient, data-driven initialisation and a
+multi-start over length scales) on a subsample of at most ``n_hyper`` samples; ``mu`` is its
+generalised-least-squares estimate, profiled out of the likelihood. A second stage then
+re-learns ``s`` and ``l`` on the cell averages described next (which cover the whole
+survey), with ``sigma_n`` kept from the first stage, where close raw pairs identify it.
+
+Dense along-track samples are then thinned by averaging inside square cells of side
+``thin_cell_fraction * l`` (the cell mean sits at the samples' centroid and gets the noise
+variance ``sigma_n^2 / count``, so the noise model stays honest for independent noise).
+Up to ``max_exact`` thinned samples the GP is solved exactly (Cholesky). Beyond that the
+area is cut into a regular grid of overlapping tiles, each an exact GP with the shared
+hyperparameters on the samples of its support plus a margin of ``margin_length_scales * l``,
+capped at ``tile_max_samples`` (beyond it the samples farthest from the tile's support are
+dropped, which shrinks its margin; counted in ``n_capped_tiles_``).
+The tile's predictive std is computed from its samples within ``std_margin_length_scales * l``
+(1.5) of the support only: conditioning on fewer samples can only raise the posterior
+variance, so this is a conservative bound, and it halves the cost of the variance.
+Tile predictions are blended with a smooth (C-infinity) partition of unity over bands of
+half width ``blend_length_scales * l`` (1.0); the predictive variance is the mixture variance
+``sum_t w_t (sigma_t^2 + (mu_t - mu)^2)``, an upper bound on the variance of the blended
+mean when tile errors are correlated.
+
+Predictive standard deviations are those of the noise-free field ``mu + f`` (not of a new
+noisy sample) and include the uncertainty of the estimated mean ``mu`` (universal kriging
+with a constant trend: GLS on all thinned samples for the exact solve, on the
+hyperparameter subsample for the tiles, which overstates it slightly there).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.linalg import cho_solve, cholesky, lapack, solve_triangular
+from scipy.optimize import minimize
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
+
+from asvsim.errors import MappingError
+
+#: Fewest samples a GP fit accepts.
+MIN_SAMPLES = 10
+#: Median of a chi-square variable with one degree of freedom (robust noise initialisation).
+CHI2_1_MEDIAN = 0.454936
+#: Elements of one kernel block during prediction (bounds memory to about 32 MB).
+CHUNK_ELEMENTS = 4_000_000
+#: Consecutive samples taken together in the hyperparameter subsample.
+HYPER_CHUNK = 2
+#: Length scales tried before the gradient search.
+N_LENGTH_CANDIDATES = 8
+#: A second gradient search starts only from a candidate this close (nats) to the best.
+SECOND_START_NATS = 5.0
+#: Bounds on the standardised signal and noise variances (data variance = 1).
+SIGNAL_VAR_BOUNDS = (1e-4, 1e3)
+NOISE_VAR_BOUNDS = (1e-6, 10.0)
+#: Diagonal jitter relative to the signal variance.
+JITTER = 1e-10
+#: Kernel correlations below this are exactly zero (avoids subnormal arithmetic).
+KERNEL_FLOOR = 1e-150
+#: Iterations of one gradient search.
+MAX_ITER = 60
+
+
+def blas_threads(n: int | None) -> contextlib.AbstractContextManager:
+    """Limit BLAS to ``n`` threads inside a ``with`` block (no-op when None or when
+    threadpoolctl is missing). On shared 2-core machines a 2-thread OpenBLAS Cholesky of
+    a ~1000 x 1000 matrix ran 5-20x slower than a 1-thread one, so the GP uses 1."""
+    if not n:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - optional
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=int(n), user_api="blas")
+
+
+def _check_xy(xy: ArrayLike, name: str = "xy") -> NDArray:
+    a = np.asarray(xy, float)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise MappingError(f"{name} must have shape (n, 2) (easting_m, northing_m), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise MappingError(f"{name} has {int((~np.isfinite(a)).any(1).sum())} non-finite position(s)")
+    return a
+
+
+def check_samples(xy: ArrayLike, values: ArrayLike, min_samples: int) -> tuple[NDArray, NDArray]:
+    """Validate training samples: shapes, finiteness, count and spatial spread.
+
+    Raises
+    ------
+    MappingError
+        With a one-line message naming the problem.
+    """
+    a = _check_xy(xy)
+    v = np.asarray(values, float).ravel()
+    if v.shape[0] != a.shape[0]:
+        raise MappingError(f"{a.shape[0]} positions but {v.shape[0]} values")
+    if not np.all(np.isfinite(v)):
+        raise MappingError(f"values have {int((~np.isfinite(v)).sum())} non-finite entries; drop them first")
+    if v.size < min_samples:
+        raise MappingError(f"a map needs at least {min_samples} samples, got {v.size}")
+    if np.ptp(a, axis=0).max() <= 0.0:
+        raise MappingError("all samples sit at one position; a map needs spatial spread")
+    return a, v
+
+
+def thin_by_cells(xy: NDArray, values: NDArray, cell_m: float) -> tuple[NDArray, NDArray, NDArray]:
+    """Average samples inside square cells of side ``cell_m``.
+
+    Returns
+    -------
+    xy_c : ndarray (k, 2)
+        Centroid of the samples of each occupied cell.
+    values_c : ndarray (k,)
+        Their mean value.
+    count : ndarray (k,)
+        Samples per cell.
+    """
+    if not cell_m or cell_m <= 0:
+        return xy, values, np.ones(len(values))
+    key = np.floor((xy - xy.min(0)) / cell_m).astype(np.int64)
+    _u, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    k = cnt.size
+    sx = np.bincount(inv, xy[:, 0], k)
+    sy = np.bincount(inv, xy[:, 1], k)
+    sv = np.bincount(inv, values, k)
+    return np.column_stack([sx / cnt, sy / cnt]), sv / cnt, cnt.astype(float)
+
+
+def _se(sqdist: NDArray, s2: float, ell: float) -> NDArray:
+    """Squared-exponential kernel; values below ``KERNEL_FLOOR`` are set to zero so no
+    subnormal numbers reach BLAS (they slow a Cholesky down a hundredfold)."""
+    k = np.exp(-0.5 / ell**2 * sqdist)
+    k[k < KERNEL_FLOOR] = 0.0
+    k *= s2
+    return k
+
+
+def _neg_log_ml(
+    theta: NDArray,
+    free: NDArray,
+    fixed: NDArray,
+    D2: NDArray,
+    y: NDArray,
+    grad: bool,
+    noise_w: NDArray | None = None,
+) -> tuple[float, NDArray] | float:
+    """Negative log marginal likelihood with the constant mean profiled out (GLS).
+
+    theta holds the free entries of (log s^2, log l, log sigma_n^2); standardised units.
+    ``noise_w`` scales the noise variance per sample (1 / count for cell averages).
+    """
+    w = np.ones(y.size) if noise_w is None else noise_w
+    p = fixed.copy()
+    p[free] = theta
+    s2, ell, n2 = np.exp(p[0]), np.exp(p[1]), np.exp(p[2])
+    n = y.size
+    Kf = _se(D2, s2, ell)
+    K = Kf.copy()
+    K.flat[:: n + 1] += n2 * w + JITTER * s2
+    try:
+        L = cholesky(K, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        return (1e25, np.zeros(free.sum())) if grad else 1e25
+    one = np.ones(n)
+    k1 = cho_solve((L, True), one, check_finite=False)
+    ky = cho_solve((L, True), y, check_finite=False)
+    mu = ky.sum() / k1.sum()
+    alpha = ky - mu * k1
+    nll = 0.5 * (y - mu) @ alpha + np.log(np.diag(L)).sum() + 0.5 * n * np.log(2 * np.pi)
+    if not grad:
+        return float(nll)
+    Kinv, info = lapack.dpotri(L, lower=1)
+    if info != 0:
+        return 1e25, np.zeros(free.sum())
+    # only the lower triangle of Kinv is filled: sum symmetric products as 2*lower - diag
+    low = np.tril(Kinv)
+    diag_inv = np.diag(low).copy()
+    # tr(W A) for symmetric A with W = alpha alpha^T - Kinv
+    #   = alpha^T A alpha - (2 sum(low * A) - sum(diag(Kinv) * diag(A)))
+    A1 = Kf
+    A2 = Kf * D2
+    g = np.array(
+        [
+            alpha @ (A1 @ alpha) - (2.0 * np.einsum("ij,ij->", low, A1) - diag_inv @ np.diag(A1)),
+            (alpha @ (A2 @ alpha) - (2.0 * np.einsum("ij,ij->", low, A2) - diag_inv @ np.diag(A2))) / ell**2,
+            n2 * ((alpha * alpha) @ w - diag_inv @ w),
+        ]
+    )
+    g *= -0.5
+    return float(nll), g[free]
+
+
+@dataclass
+class _ExactGP:
+    """One exact GP solve on (thinned) samples with fixed hyperparameters (internal).
+
+    ``r`` are the values minus the prior mean. With ``estimate_shift`` the constant mean is
+    re-estimated by GLS on these samples (a shift ``delta`` with variance ``mu_var``);
+    otherwise ``mu_var`` is the given variance of the prior mean. Either way the predictive
+    variance includes the mean's uncertainty, ``(1 - k^T K^-1 1)^2 mu_var`` (universal
+    kriging with a constant trend).
+    """
+
+    X: NDArray
+    r: NDArray
+    noise_var: NDArray
+    s2: float
+    ell: float
+    far: float
+    mu_var: float = 0.0
+    estimate_shift: bool = False
+    delta: float = 0.0
+    alpha: NDArray = field(default=None, repr=False)
+    k1: NDArray = field(default=None, repr=False)
+    L: NDArray | None = field(default=None, repr=False)
+    tree: cKDTree | None = field(default=None, repr=False)
+
+    def factor(self) -> NDArray:
+        K = _se(cdist(self.X, self.X, "sqeuclidean"), self.s2, self.ell)
+        K[np.diag_indices_from(K)] += self.noise_var + JITTER * self.s2
+        try:
+            return cholesky(K, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            raise MappingError("the GP covariance is not positive definite; try a larger noise") from None
+
+    def fit(self, keep_factor: bool) -> _ExactGP:
+        if self.X.shape[0]:
+            L = self.factor()
+            ky = cho_solve((L, True), self.r, check_finite=False)
+            self.k1 = cho_solve((L, True), np.ones(self.r.size), check_finite=False)
+            if self.estimate_shift:
+                info = float(self.k1.sum())
+                self.delta = float(ky.sum() / info)
+                self.mu_var = 1.0 / info
+            self.alpha = ky - self.delta * self.k1
+            self.L = L if keep_factor else None
+            self.tree = cKDTree(self.X)
+        return self
+
+    def predict(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
+        """Posterior mean (relative to the prior mean) and std at query points; the prior
+        far away from every sample."""
+        m = Xq.shape[0]
+        mean = np.full(m, self.delta)
+        var = np.full(m, self.s2 + self.mu_var) if return_std else None
+        n = self.X.shape[0]
+        if n == 0 or m == 0:
+            return mean, (np.sqrt(var) if return_std else None)
+        dist, _ = self.tree.query(Xq, k=1, distance_upper_bound=self.far)
+        near = np.flatnonzero(np.isfinite(dist))
+        L = self.L
+        if return_std and L is None and near.size:
+            L = self.factor()
+        step = max(256, int(CHUNK_ELEMENTS // max(n, 1)))
+        for a in range(0, near.size, step):
+            idx = near[a : a + step]
+            Ks = _se(cdist(Xq[idx], self.X, "sqeuclidean"), self.s2, self.ell)
+            mean[idx] += Ks @ self.alpha
+            if return_std:
+                V = solve_triangular(L, Ks.T, lower=True, check_finite=False)
+                trend = 1.0 - Ks @ self.k1
+                var[idx] = np.maximum(self.s2 - np.einsum("ij,ij->j", V, V), 0.0) + trend**2 * self.mu_var
+        return mean, (np.sqrt(var) if return_std else None)
+
+
+def _smooth_step(t: NDArray) -> NDArray:
+    """C-infinity step from 0 (t <= 0) to 1 (t >= 1) with S(t) + S(1 - t) = 1."""
+    t = np.clip(t, 0.0, 1.0)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        a = np.where(t > 0, np.exp(-1.0 / np.where(t > 0, t, 1.0)), 0.0)
+        b = np.where(t < 1, np.exp(-1.0 / np.where(t < 1, 1.0 - t, 1.0)), 0.0)
+    return a / (a + b)
+
+
+def _axis_weights(x: NDArray, bounds: NDArray, i: int, h: float) -> NDArray:
+    """1-D partition-of-unity weight of tile ``i`` (tiles split at interior ``bounds``)."""
+    w = np.ones_like(x)
+    if i > 0:
+        w *= _smooth_step((x - (bounds[i - 1] - h)) / (2 * h))
+    if i < len(bounds):
+        w *= 1.0 - _smooth_step((x - (bounds[i] - h)) / (2 * h))
+    return w
+
+
+class GPGridder:
+    """Gaussian-process gridder (squared-exponential kernel plus noise).
+
+    Parameters
+    ----------
+    length_scale_m, signal_std_nT, noise_std_nT : float or None
+        Fix a hyperparameter (units of the values for the two std's, nT for F maps, degrees
+        for D/I maps); None learns it. When all three are given no optimisation runs.
+    optimize : bool
+        Learn the free hyperparameters by maximum marginal likelihood; if False the free
+        ones keep their data-driven initial values.
+    mean : float or None
+        Fixed prior mean; None estimates it by generalised least squares.
+    n_hyper : int
+        Largest subsample used for hyperparameter learning (chunks of consecutive samples
+        drawn at random, so close pairs that identify the noise are kept).
+    n_starts : int
+        Gradient searches started from the best length-scale candidates.
+    thin_cell_fraction : float or None
+        Thinning cell side as a fraction of the length scale; None or 0 disables thinning.
+    min_thin_cell_m : float
+        Smallest thinning cell (metres); ``build_map`` sets half the grid resolution.
+    scheme : {"auto", "exact", "tiles"}
+        "exact" solves exactly up to ``max_exact`` thinned samples (tiles above: the cap is
+        never exceeded); "tiles" always tiles; "auto" (default) tiles when there are more
+        than ``tile_max_samples`` samples and the tiles actually split them (largest tile
+        at most half of all samples), which is far cheaper to predict when the survey
+        spans many length scales, and solves exactly otherwise.
+    max_exact : int
+        Largest thinned sample count ever solved in one exact system.
+    tile_max_samples : int
+        Cap on the samples of one tile's exact solve.
+    blend_length_scales, margin_length_scales : float
+        Blend half width and training margin of the tiles, in length scales.
+    std_margin_length_scales : float
+        Tiles only: the predictive std uses the tile's samples within this many length
+        scales of its support (a conservative bound, see ``_std_gp``); the mean uses all.
+    far_length_scales : float
+        Query points farther than this many length scales from every sample get the prior
+        (mean ``mu``, std ``s``) without a solve (kernel below 1e-7 there).
+    blas_threads : int or None
+        BLAS threads during fit and predict (see :func:`blas_threads`); None leaves the
+        library default.
+    rng : numpy.random.Generator, int or None
+        Randomness of the subsamples; None is a fixed seed (0), for reproducible maps.
+    """
+
+    def __init__(
+        self,
+        length_scale_m: float | None = None,
+        signal_std_nT: float | None = None,
+        noise_std_nT: float | None = None,
+        *,
+        optimize: bool = True,
+        mean: float | None = None,
+        n_hyper: int = 1000,
+        n_starts: int = 2,
+        thin_cell_fraction: float | None = 0.2,
+        min_thin_cell_m: float = 0.0,
+        scheme: str = "auto",
+        max_exact: int = 8000,
+        tile_max_samples: int = 1500,
+        blend_length_scales: float = 1.0,
+        margin_length_scales: float = 2.5,
+        std_margin_length_scales: float = 1.5,
+        far_length_scales: float = 6.0,
+        blas_threads: int | None = 1,
+        rng: np.random.Generator | int | None = None,
+    ) -> None:
+        self.length_scale_m = length_scale_m
+        self.signal_std_nT = signal_std_nT
+        self.noise_std_nT = noise_std_nT
+        self.optimize = optimize
+        self.mean = mean
+        self.n_hyper = n_hyper
+        self.n_starts = n_starts
+        self.thin_cell_fraction = thin_cell_fraction
+        self.min_thin_cell_m = min_thin_cell_m
+        self.scheme = scheme
+        self.max_exact = max_exact
+        self.tile_max_samples = tile_max_samples
+        self.blend_length_scales = blend_length_scales
+        self.margin_length_scales = margin_length_scales
+        self.std_margin_length_scales = std_margin_length_scales
+        self.far_length_scales = far_length_scales
+        self.blas_threads = blas_threads
+        self.rng = rng
+
+    _PARAMS = (
+        "length_scale_m",
+        "signal_std_nT",
+        "noise_std_nT",
+        "optimize",
+        "mean",
+        "n_hyper",
+        "n_starts",
+        "thin_cell_fraction",
+        "min_thin_cell_m",
+        "scheme",
+        "max_exact",
+        "tile_max_samples",
+        "blend_length_scales",
+        "margin_length_scales",
+        "std_margin_length_scales",
+        "far_length_scales",
+        "blas_threads",
+        "rng",
+    )
+
+    def get_params(self) -> dict:
+        """Constructor parameters (cheap, scikit-learn style)."""
+        return {k: getattr(self, k) for k in self._PARAMS}
+
+    def frozen(self) -> GPGridder:
+        """An unfitted copy with the learned hyperparameters and mean fixed (for CV)."""
+        p = self.get_params()
+        p.update(
+            length_scale_m=self.length_scale_m_,
+            signal_std_nT=self.signal_std_nT_,
+            noise_std_nT=self.noise_std_nT_,
+            mean=self.mean_,
+            optimize=False,
+        )
+        return GPGridder(**p)
+
+    # ------------------------------------------------------------------ learning
+    def _rng(self) -> np.random.Generator:
+        return (
+            self.rng
+            if isinstance(self.rng, np.random.Generator)
+            else np.random.default_rng(0 if self.rng is None else self.rng)
+        )
+
+    def _hyper_subset(self, n: int, rng: np.random.Generator) -> NDArray:
+        if n <= self.n_hyper:
+            return np.arange(n)
+        n_chunks = int(np.ceil(self.n_hyper / HYPER_CHUNK))
+        starts = rng.choice(n // HYPER_CHUNK, size=min(n_chunks, n // HYPER_CHUNK), replace=False)
+        idx = (starts[:, None] * HYPER_CHUNK + np.arange(HYPER_CHUNK)).ravel()
+        return np.sort(idx[idx < n])[: self.n_hyper]
+
+    def _learn(self, X: NDArray, y: NDArray, rng: np.random.Generator) -> None:
+        n = y.size
+        sub = self._hyper_subset(n, rng)
+        Xs, ys = X[sub], y[sub]
+        extent = float(np.hypot(*np.ptp(X, axis=0)))
+        # data-driven initial values (standardised units, data variance 1)
+        d_nn, j_nn = cKDTree(X).query(X, k=2)
+        dy2 = (y - y[j_nn[:, 1]]) ** 2
+        n2_0 = float(np.clip(0.5 * np.median(dy2) / CHI2_1_MEDIAN, 2 * NOISE_VAR_BOUNDS[0], 0.5))
+        s2_0 = float(max(1.0 - n2_0, 0.1))
+        spacing = float(np.median(d_nn[:, 1]))
+        ell_lo = max(spacing, extent * 1e-3, 1e-6)
+        ell_hi = max(extent, 2 * ell_lo)
+        scale = self._scale
+        fixed = np.log(
+            [
+                s2_0 if self.signal_std_nT is None else (self.signal_std_nT / scale) ** 2,
+                np.sqrt(ell_lo * ell_hi) if self.length_scale_m is None else self.length_scale_m,
+                n2_0
+                if self.noise_std_nT is None
+                else max((self.noise_std_nT / scale) ** 2, NOISE_VAR_BOUNDS[0]),
+            ]
+        )
+        free = np.array([self.signal_std_nT is None, self.length_scale_m is None, self.noise_std_nT is None])
+        D2 = cdist(Xs, Xs, "sqeuclidean")
+        ys_c = ys.copy()
+        self._ell_bounds = (ell_lo, 10 * ell_hi)
+        bounds_all = [
+            np.log(SIGNAL_VAR_BOUNDS),
+            np.log([ell_lo, 10 * ell_hi]),
+            np.log(NOISE_VAR_BOUNDS),
+        ]
+        best = fixed.copy()
+        if self.optimize and free.any():
+            starts = [fixed.copy()]
+            if free[1]:
+                cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
+                vals = []
+                for c in cands:
+                    p = fixed.copy()
+                    p[1] = np.log(c)
+                    vals.append(_neg_log_ml(p[free], free, p, D2, ys_c, grad=False))
+                order = np.argsort(vals)
+                chosen = [order[0]]
+                for k in order[1:]:
+                    if len(chosen) >= self.n_starts:
+                        break
+                    close = vals[k] - vals[order[0]] < SECOND_START_NATS
+                    if close and all(abs(int(k) - int(c)) >= 2 for c in chosen):
+                        chosen.append(k)
+                starts = []
+                for k in chosen:
+                    p = fixed.copy()
+                    p[1] = np.log(cands[k])
+                    starts.append(p)
+            bnds = [b for b, f in zip(bounds_all, free, strict=True) if f]
+            best_val = np.inf
+            for p0 in starts:
+                res = minimize(
+                    _neg_log_ml,
+                    p0[free],
+                    args=(free, p0, D2, ys_c, True),
+                    jac=True,
+                    method="L-BFGS-B",
+                    bounds=bnds,
+                    options={"maxiter": MAX_ITER},
+                )
+                if res.fun < best_val:
+                    best_val = res.fun
+                    best = p0.copy()
+                    best[free] = res.x
+        s2, ell, n2 = np.exp(best)
+        nll = (
+            _neg_log_ml(best[free], free, best, D2, ys_c, grad=False)
+            if free.any()
+            else _neg_log_ml(np.zeros(0), free, best, D2, ys_c, grad=False)
+        )
+        # GLS mean on the subsample
+        K = _se(D2, s2, ell) + np.eye(ys.size) * (n2 + JITTER * s2)
+        L = cholesky(K, lower=True, check_finite=False)
+        k1 = cho_solve((L, True), np.ones(ys.size), check_finite=False)
+        mu = float(k1 @ ys / k1.sum())
+        self._mu_var = 0.0 if self.mean is not None else float(1.0 / k1.sum())
+        self._s2, self._ell, self._n2 = float(s2), float(ell), float(n2)
+        self.length_scale_m_ = float(ell)
+        self.signal_std_nT_ = float(np.sqrt(s2) * scale)
+        self.noise_std_nT_ = float(np.sqrt(n2) * scale)
+        self.mean_ = float(mu * scale + self._offset) if self.mean is None else float(self.mean)
+        self.log_marginal_likelihood_ = float(-nll - ys.size * np.log(scale))
+        self.n_hyper_used_ = int(ys.size)
+
+    def _refine(self, Xt: NDArray, yt: NDArray, cnt: NDArray, rng: np.random.Generator) -> None:
+        """Second stage: re-learn s and l on the cell averages (which cover the whole survey)
+        with the noise fixed from the first stage and variance sigma_n^2 / count."""
+        idx = np.arange(yt.size)
+        if idx.size > self.n_hyper:
+            idx = np.sort(rng.choice(idx, size=self.n_hyper, replace=False))
+        X, y, w = Xt[idx], yt[idx], 1.0 / cnt[idx]
+        D2 = cdist(X, X, "sqeuclidean")
+        p0 = np.log([self._s2, self._ell, self._n2])
+        free = np.array([self.signal_std_nT is None, self.length_scale_m is None, False])
+        b = [np.log(SIGNAL_VAR_BOUNDS), (np.log(self._ell_bounds[0]), np.log(self._ell_bounds[1]))]
+        res = minimize(
+            _neg_log_ml,
+            p0[free],
+            args=(free, p0, D2, y, True, w),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=[bb for bb, f in zip(b, free[:2], strict=True) if f],
+            options={"maxiter": MAX_ITER},
+        )
+        p = p0.copy()
+        p[free] = res.x
+        s2, ell = np.exp(p[0]), np.exp(p[1])
+        K = _se(D2, s2, ell)
+        K.flat[:: y.size + 1] += self._n2 * w + JITTER * s2
+        k1 = cho_solve((cholesky(K, lower=True, check_finite=False), True), np.ones(y.size))
+        self._s2, self._ell = float(s2), float(ell)
+        self.length_scale_m_ = float(ell)
+        self.signal_std_nT_ = float(np.sqrt(s2) * self._scale)
+        if self.mean is None:
+            self.mean_ = float(k1 @ y / k1.sum() * self._scale + self._offset)
+            self._mu_var = float(1.0 / k1.sum())
+        self.log_marginal_likelihood_refined_ = float(-res.fun - y.size * np.log(self._scale))
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, xy: ArrayLike, values: ArrayLike) -> GPGridder:
+        """Learn hyperparameters and condition the GP on samples.
+
+        Parameters
+        ----------
+        xy : array_like, shape (n, 2)
+            Sample positions (easting_m, northing_m) in metres.
+        values : array_like, shape (n,)
+            Sample values (nT for F or the anomaly; degrees for D, I).
+
+        Returns
+        -------
+        self
+        """
+        with blas_threads(self.blas_threads):
+            return self._fit(xy, values)
+
+    def _fit(self, xy: ArrayLike, values: ArrayLike) -> GPGridder:
+        t0 = time.perf_counter()
+        xy, v = check_samples(xy, values, MIN_SAMPLES)
+        rng = self._rng()
+        self.origin_ = xy.mean(0)
+        X = xy - self.origin_
+        self._offset = float(np.median(v))
+        sd = float(np.std(v))
+        self._scale = sd if sd > 0 else 1.0
+        y = (v - self._offset) / self._scale
+        self._learn(X, y, rng)
+        mu_s = (self.mean_ - self._offset) / self._scale
+        cell = max((self.thin_cell_fraction or 0.0) * self._ell, self.min_thin_cell_m or 0.0)
+        Xt, yt, cnt = thin_by_cells(X, y, cell)
+        if self.optimize and cnt.max() > 1 and (self.signal_std_nT is None or self.length_scale_m is None):
+            self._refine(Xt, yt, cnt, rng)
+            mu_s = (self.mean_ - self._offset) / self._scale
+        self.thin_cell_m_ = float(cell)
+        self.n_samples_ = int(v.size)
+        self.n_train_ = int(yt.size)
+        noise = self._n2 / cnt
+        far = self.far_length_scales * self._ell
+        if self.scheme not in ("auto", "exact", "tiles"):
+            raise MappingError(f"GPGridder scheme must be auto, exact or tiles, got {self.scheme!r}")
+        layout = None
+        if (
+            self.scheme == "tiles"
+            or yt.size > self.max_exact
+            or (self.scheme == "auto" and yt.size > self.tile_max_samples)
+        ):
+            layout = self._tile_layout(Xt)
+            if (
+                self.scheme == "auto"
+                and yt.size <= self.max_exact
+                and max(map(len, layout[3])) > 0.5 * yt.size
+            ):
+                layout = None
+        if layout is None:
+            self.scheme_ = "exact"
+            self.n_tiles_ = 1
+            self.n_capped_tiles_ = 0
+            gp = _ExactGP(
+                Xt,
+                yt - mu_s,
+                noise,
+                self._s2,
+                self._ell,
+                far,
+                mu_var=self._mu_var,
+                estimate_shift=self.mean is None,
+            ).fit(keep_factor=True)
+            # the GLS mean on all (thinned) samples replaces the subsample's estimate
+            self.mean_ += gp.delta * self._scale
+            gp.r = gp.r - gp.delta
+            gp.delta = 0.0
+            self._gps = [gp]
+            self._layout = None
+        else:
+            self.scheme_ = "tiles"
+            self._fit_tiles(Xt, yt - mu_s, noise, far, rng, layout)
+        self.fit_time_s_ = time.perf_counter() - t0
+        return self
+
+    def _tile_layout(self, X: NDArray) -> tuple:
+        lo, hi = X.min(0), X.max(0)
+        span = np.maximum(hi - lo, 1e-3 * max(float(np.ptp(X, axis=0).max()), 1e-6))
+        margin = self.margin_length_scales * self._ell
+        cap = int(self.tile_max_samples)
+        n_tiles = max(1.0, X.shape[0] / (0.5 * cap))
+        for _ in range(40):
+            nx = max(1, int(np.ceil(np.sqrt(n_tiles * span[0] / span[1]))))
+            ny = max(1, int(np.ceil(n_tiles / nx)))
+            nt = np.array([nx, ny])
+            T = span / nt
+            h = np.minimum(self.blend_length_scales * self._ell, 0.45 * T)
+            bounds = [lo[a] + T[a] * np.arange(1, nt[a]) for a in range(2)]
+            tiles = self._tile_sets(X, bounds, nt, h, margin)
+            counts = [t.size for t in tiles]
+            split = nt > 1
+            if max(counts) <= cap or (split.any() and T[split].min() < margin):
+                break
+            n_tiles *= 1.4
+        return bounds, nt, h, tiles, T
+
+    def _fit_tiles(self, X: NDArray, r: NDArray, noise: NDArray, far: float, rng, layout) -> None:
+        bounds, nt, h, tiles, T = layout
+        cap = int(self.tile_max_samples)
+        gps, n_capped = [], 0
+        for k, idx in enumerate(tiles):
+            if idx.size > cap:
+                # keep the samples nearest the tile's support (the far margin goes first)
+                j, i = divmod(k, int(nt[0]))
+                xlo, xhi = self._support(bounds, 0, i, h, 0.0)
+                ylo, yhi = self._support(bounds, 1, j, h, 0.0)
+                P = X[idx]
+                dx = np.maximum(np.maximum(xlo - P[:, 0], P[:, 0] - xhi), 0.0)
+                dy = np.maximum(np.maximum(ylo - P[:, 1], P[:, 1] - yhi), 0.0)
+                d = np.hypot(dx, dy) + 1e-9 * rng.random(idx.size)
+                idx = np.sort(idx[np.argsort(d)[:cap]])
+                n_capped += 1
+            gps.append(
+                _ExactGP(X[idx], r[idx], noise[idx], self._s2, self._ell, far, mu_var=self._mu_var).fit(
+                    keep_factor=False
+                )
+            )
+        self._gps = gps
+        self._layout = (bounds, nt, h)
+        self.n_tiles_ = int(nt.prod())
+        self.n_capped_tiles_ = n_capped
+        self.tile_size_m_ = (float(T[0]), float(T[1]))
+
+    @staticmethod
+    def _support(bounds, a: int, i: int, h: float, pad: float) -> tuple[float, float]:
+        b = bounds[a]
+        left = -np.inf if i == 0 else b[i - 1] - h[a] - pad
+        right = np.inf if i == len(b) else b[i] + h[a] + pad
+        return left, right
+
+    def _tile_sets(self, X, bounds, nt, h, margin) -> list[NDArray]:
+        out = []
+        for j in range(nt[1]):
+            ylo, yhi = self._support(bounds, 1, j, h, margin)
+            for i in range(nt[0]):
+                xlo, xhi = self._support(bounds, 0, i, h, margin)
+                m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
+                out.append(np.flatnonzero(m))
+        return out
+
+    # ------------------------------------------------------------------ prediction
+    def predict(self, xy: ArrayLike, return_std: bool = False) -> NDArray | tuple[NDArray, NDArray]:
+        """Posterior mean (and std) of the noise-free field at query points.
+
+        Parameters
+        ----------
+        xy : array_like, shape (m, 2)
+            Query positions in metres, same frame as in ``fit``.
+        return_std : bool
+            Also return the posterior standard deviation (units of the values).
+
+        Returns
+        -------
+        mean : ndarray (m,)
+        std : ndarray (m,), only when ``return_std``
+        """
+        if not hasattr(self, "_gps"):
+            raise MappingError("GPGridder.predict called before fit")
+        with blas_threads(self.blas_threads):
+            return self._predict(xy, return_std)
+
+    def _predict(self, xy: ArrayLike, return_std: bool):
+        Xq = _check_xy(xy) - self.origin_
+        mu_s = (self.mean_ - self._offset) / self._scale
+        if self._layout is None:
+            m, s = self._gps[0].predict(Xq, return_std)
+            var = s**2 if return_std else None
+        else:
+            m, var = self._predict_tiles(Xq, return_std)
+        mean = (m + mu_s) * self._scale + self._offset
+        if return_std:
+            return mean, np.sqrt(var) * self._scale
+        return mean
+
+    def _std_gp(self, gp: _ExactGP, bounds, i: int, j: int, h) -> _ExactGP:
+        """The tile's GP on its samples within ``std_margin_length_scales`` of the support:
+        conditioning on fewer samples never lowers the posterior variance, so the std
+        from it is conservative, and it is much cheaper than the full tile's."""
+        pad = self.std_margin_length_scales * self._ell
+        if pad >= self.margin_length_scales * self._ell or gp.X.shape[0] == 0:
+            return _ExactGP(gp.X, gp.r, gp.noise_var, gp.s2, gp.ell, gp.far, mu_var=gp.mu_var).fit(True)
+        xlo, xhi = self._support(bounds, 0, i, h, pad)
+        ylo, yhi = self._support(bounds, 1, j, h, pad)
+        X = gp.X
+        m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
+        return _ExactGP(X[m], gp.r[m], gp.noise_var[m], gp.s2, gp.ell, gp.far, mu_var=gp.mu_var).fit(True)
+
+    def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
+        bounds, nt, h = self._layout
+        sw = np.zeros(len(Xq))
+        swm = np.zeros(len(Xq))
+        swv = np.zeros(len(Xq)) if return_std else None
+        k = 0
+        for j in range(nt[1]):
+            ylo, yhi = self._support(bounds, 1, j, h, 0.0)
+            for i in range(nt[0]):
+                xlo, xhi = self._support(bounds, 0, i, h, 0.0)
+                gp = self._gps[k]
+                k += 1
+                sel = np.flatnonzero(
+                    (Xq[:, 0] > xlo) & (Xq[:, 0] < xhi) & (Xq[:, 1] > ylo) & (Xq[:, 1] < yhi)
+                )
+                if sel.size == 0:
+                    continue
+                w = _axis_weights(Xq[sel, 0], bounds[0], i, h[0]) * _axis_weights(
+                    Xq[sel, 1], bounds[1], j, h[1]
+                )
+                m, _s = gp.predict(Xq[sel], False)
+                if return_std:
+                    s = self._std_gp(gp, bounds, i, j, h).predict(Xq[sel], True)[1]
+                sw[sel] += w
+                swm[sel] += w * m
+                if return_std:
+                    swv[sel] += w * (s**2 + m**2)
+        sw = np.where(sw > 0, sw, 1.0)
+        mean = swm / sw
+        var = np.maximum(swv / sw - mean**2, 0.0) if return_std else None
+        return mean, var
+
+    def to_dict(self) -> dict:
+        """Learned hyperparameters and the solve scheme, JSON-ready."""
+        keys = (
+            "length_scale_m_",
+            "signal_std_nT_",
+            "noise_std_nT_",
+            "mean_",
+            "log_marginal_likelihood_",
+            "log_marginal_likelihood_refined_",
+            "n_hyper_used_",
+            "n_samples_",
+            "n_train_",
+            "thin_cell_m_",
+            "scheme_",
+            "n_tiles_",
+            "n_capped_tiles_",
+            "fit_time_s_",
+        )
+        out = {"method": "gp"}
+        out.update({k.rstrip("_"): getattr(self, k) for k in keys if hasattr(self, k)})
+        return out
