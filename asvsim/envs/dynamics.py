@@ -1,0 +1,200 @@
+"""Vessel side of an environment step, built from the mission's own kernels.
+
+One control period of an environment step integrates ``n_sub`` RK4 steps of ``dt`` seconds
+(default 5 x 0.05 s = 0.25 s, a 4 Hz agent). The loop is the one of
+:func:`asvsim.mission.kernel.run_closed_loop` for one vessel: disturbances from
+:mod:`asvsim.vessel.disturbances`, the heading PD, speed PI and yaw-first allocation of
+:mod:`asvsim.control.laws` at every integration step (or direct thruster commands held over
+the period), and :func:`asvsim.vessel.integrator.rk4_step`. The controller reads the true
+state (perfect navigation), as missions do with ``use_nav`` off.
+
+:func:`vessel_rows` builds the parameter rows (vessel, control, guidance) from a vessel preset
+and the mission schema's defaults, so an environment's craft and controller are the ones a
+default scenario flies.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from numba import njit
+
+from asvsim.control.laws import (
+    C_FF_U,
+    C_FF_UU,
+    C_I_MAX,
+    C_KD_PSI,
+    C_KI_U,
+    C_KP_PSI,
+    C_KP_U,
+    C_N_MAX,
+    NC,
+    allocate,
+    heading_pd,
+    speed_pi,
+)
+from asvsim.errors import ScenarioError
+from asvsim.guidance.laws import (
+    G_ACCEPT,
+    G_BLEND_PSI,
+    G_BLEND_S,
+    G_CT_GAIN,
+    G_ILOS_GAIN,
+    G_LAW,
+    G_LOOKAHEAD,
+    G_SPEED,
+    GUIDANCE_LAWS,
+    NG,
+)
+from asvsim.mission.schema import SCHEMA
+from asvsim.vessel.disturbances import Environment, current_velocity, draw_tables, wave_load, wind_velocity
+from asvsim.vessel.integrator import rk4_step
+from asvsim.vessel.layout import X_E, X_N, X_PSI, X_R, X_U
+from asvsim.vessel.pack import pack_vessel
+from asvsim.vessel.params import Coefficients, VesselParams, derive_coefficients, get_preset
+
+#: Default integration step (s): the missions' dt_s.
+DEFAULT_DT_S = 0.05
+#: Default integration steps per control period (0.25 s control period, 4 Hz).
+DEFAULT_SUBSTEPS = 5
+
+
+@njit(cache=True)
+def advance_period(
+    xi,
+    pvi,
+    cpi,
+    csi,
+    sci,
+    wavesi,
+    gustsi,
+    currenti,
+    t0,
+    dt,
+    n_sub,
+    use_ctrl,
+    psi_d,
+    u_d,
+    cmd_p,
+    cmd_s,
+    k4,
+    tmp,
+):
+    """Integrate one vessel over one control period of ``n_sub`` steps of ``dt`` s, in place.
+
+    Parameters
+    ----------
+    xi : (NX,) state; pvi : (NP,) vessel row; cpi, csi : control parameter / state rows.
+    sci, wavesi, gustsi, currenti : that vessel's disturbance tables.
+    t0 : episode time at the start of the period (s).
+    use_ctrl : True: heading ``psi_d`` (rad) and over-ground surge speed ``u_d`` (m/s) through
+        the heading PD, speed PI and allocation at every step; False: thruster commands
+        ``cmd_p``, ``cmd_s`` in [-1, 1] held over the period.
+    k4, tmp : RK4 scratch arrays.
+
+    Returns
+    -------
+    float
+        Episode time at the end of the period (s).
+    """
+    for j in range(n_sub):
+        t = t0 + j * dt
+        psi = xi[X_PSI]
+        cur_n, cur_e = current_velocity(t, sci, currenti)
+        if use_ctrl:
+            u_g = xi[X_U] + math.cos(psi) * cur_n + math.sin(psi) * cur_e
+            n_cmd = heading_pd(psi_d, psi, xi[X_R], cpi)
+            x_cmd = speed_pi(u_d, u_g, cpi, csi, dt)
+            cmd_p, cmd_s = allocate(x_cmd, n_cmd, u_g, pvi)
+        wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sci, wavesi)
+        wind_n, wind_e = wind_velocity(t, sci, gustsi)
+        rk4_step(xi, pvi, dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
+    return t0 + n_sub * dt
+
+
+def _schema_defaults(table: str) -> dict:
+    return {name: key.default for name, key in SCHEMA[table].items()}
+
+
+def vessel_rows(
+    preset: str | VesselParams = "kriso",
+    control: Mapping | None = None,
+    guidance: Mapping | None = None,
+    speed_mps: float | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, VesselParams, Coefficients]:
+    """Vessel, control and guidance parameter rows of one craft.
+
+    Parameters
+    ----------
+    preset : str or VesselParams
+        A vessel preset name (:func:`asvsim.vessel.params.get_preset`) or the particulars.
+    control, guidance : mapping, optional
+        Overrides of the mission schema's ``[control]`` / ``[guidance]`` keys (same names and
+        units as in a scenario file, e.g. ``heading_kp``, ``acceptance_radius_m``).
+    speed_mps : float, optional
+        Guidance speed set-point (default: the vessel's cruise speed).
+
+    Returns
+    -------
+    pv (NP,), cp (NC,), gp (NG,), vessel, coefficients
+    """
+    vessel = get_preset(preset) if isinstance(preset, str) else preset
+    co = derive_coefficients(vessel)
+    c = _schema_defaults("control")
+    g = _schema_defaults("guidance")
+    for name, given, defaults in (("control", control, c), ("guidance", guidance, g)):
+        bad = sorted(set(given or {}) - set(defaults))
+        if bad:
+            raise ScenarioError(
+                f"env {name} key(s) {', '.join(bad)} unknown; allowed: {', '.join(sorted(defaults))}"
+            )
+        defaults.update(given or {})
+    if g["law"] not in GUIDANCE_LAWS:
+        raise ScenarioError(f"env guidance law {g['law']!r} unknown; allowed: {', '.join(GUIDANCE_LAWS)}")
+    cp = np.zeros(NC)
+    cp[C_KP_PSI], cp[C_KD_PSI] = c["heading_kp"], c["heading_kd"]
+    cp[C_KP_U], cp[C_KI_U] = c["speed_kp"], c["speed_ki"]
+    cp[C_N_MAX], cp[C_I_MAX] = c["max_yaw_moment_Nm"], c["speed_integral_limit_N"]
+    cp[C_FF_U], cp[C_FF_UU] = -co.X_u, -co.X_uu
+    gp = np.zeros(NG)
+    gp[G_LAW] = GUIDANCE_LAWS[g["law"]]
+    gp[G_LOOKAHEAD] = g["lookahead_m"]
+    gp[G_ILOS_GAIN] = g["ilos_gain"]
+    gp[G_CT_GAIN] = g["cross_track_gain_per_m"]
+    gp[G_BLEND_PSI] = math.radians(g["blend_heading_scale_deg"])
+    gp[G_BLEND_S] = g["blend_distance_scale_m"]
+    gp[G_ACCEPT] = g["acceptance_radius_m"]
+    gp[G_SPEED] = vessel.cruise_speed_mps if speed_mps is None else float(speed_mps)
+    return pack_vessel(vessel, co), cp, gp, vessel, co
+
+
+class DisturbanceBatch:
+    """Per-row disturbance tables of N environments, redrawn at each reset of a row.
+
+    Parameters
+    ----------
+    n : int
+        Number of rows.
+    environment : Environment or None
+        Disturbance settings (None: calm water, no tables drawn).
+    vessel, coeffs : the craft (wave loads depend on its hull).
+    """
+
+    def __init__(self, n: int, environment: Environment | None, vessel: VesselParams, coeffs: Coefficients):
+        self.environment = environment
+        self.vessel, self.coeffs = vessel, coeffs
+        probe = draw_tables(environment or Environment(), vessel, coeffs, np.random.default_rng(0))
+        self.sc = np.zeros((n, probe[0].shape[0]))
+        self.sc[:] = probe[0] if environment is None else 0.0
+        self.waves = np.zeros((n, *probe[1].shape))
+        self.gusts = np.zeros((n, *probe[2].shape))
+        self.current = np.zeros((n, *probe[3].shape))
+
+    def draw(self, i: int, rng: np.random.Generator) -> None:
+        """Redraw row ``i`` from ``rng`` (nothing is drawn in calm water)."""
+        if self.environment is None:
+            return
+        sc, wv, gu, cu = draw_tables(self.environment, self.vessel, self.coeffs, rng)
+        self.sc[i], self.waves[i], self.gusts[i], self.current[i] = sc, wv, gu, cu

@@ -1,0 +1,123 @@
+"""Environment speed: single-env steps/s, native vector env-steps/s, against SyncVectorEnv.
+
+For each environment: a single env made with ``gymnasium.make`` (random actions, reset on
+episode end); the native vector env (``vectorization_mode="vector_entry_point"``) at
+N envs; and, as the baseline in the same run, gymnasium's ``SyncVectorEnv`` over N single
+envs (timed on fewer steps, reported per env-step so the figures compare directly).
+Every env step is one control period (default 0.25 s = 5 RK4 steps of 0.05 s); the
+``--substeps`` option measures another control period.
+
+Targets on 2 cores: single >= 5,000 steps/s; native vector >= 500,000 env-steps/s at
+N = 1024 and >= 50x the SyncVectorEnv figure. The machine may be shared: the script
+prints the load average beside the figures. Busy-waiting OpenMP worker threads (numba's
+default threading layer) steal the cores from the Python thread on an oversubscribed
+machine, so the script sets ``OMP_WAIT_POLICY=PASSIVE`` unless the caller set it (it
+prints the value; pass ``OMP_WAIT_POLICY=ACTIVE`` to measure the other behaviour).
+
+Run: .venv/bin/python benchmarks/bench_env.py [--num-envs 1024] [--env survey|tracking|both]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before numba starts its thread pool
+
+import gymnasium as gym  # noqa: E402
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+from gymnasium.vector import SyncVectorEnv  # noqa: E402
+
+import asvsim.envs  # noqa: E402, F401  (registers the ids)
+
+ENVS = {"survey": "asvsim/SurveyPlanning-v0", "tracking": "asvsim/WaypointTracking-v0"}
+TARGET_SINGLE = 5_000.0
+TARGET_VECTOR = 500_000.0
+TARGET_RATIO = 50.0
+
+
+def _actions(rng: np.random.Generator, shape: tuple[int, ...], k: int) -> np.ndarray:
+    return rng.uniform(-1.0, 1.0, (k, *shape)).astype(np.float32)
+
+
+def single_steps_per_s(env_id: str, steps: int, **kw) -> float:
+    """Random-action steps per second of one env from ``gymnasium.make`` (resets included)."""
+    env = gym.make(env_id, **kw)
+    env.reset(seed=0)
+    acts = _actions(np.random.default_rng(0), (2,), 256)
+    for a in acts[:50]:  # warm-up (numba compile / cache load)
+        env.step(a)
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = env.step(acts[k % 256])
+        if term or trunc:
+            env.reset()
+    return steps / (time.perf_counter() - t0)
+
+
+def vector_env_steps_per_s(envs, steps: int) -> tuple[float, int]:
+    """Env-steps per second of a vector env under random actions; also the episode ends seen."""
+    n = envs.num_envs
+    envs.reset(seed=0)
+    acts = _actions(np.random.default_rng(1), (n, 2), 16)
+    envs.step(acts[0])
+    ends = 0
+    t0 = time.perf_counter()
+    for k in range(steps):
+        _, _, term, trunc, _ = envs.step(acts[k % 16])
+        ends += int(np.sum(term | trunc))
+    return steps * n / (time.perf_counter() - t0), ends
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print one block per environment."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--single-steps", type=int, default=5000)
+    ap.add_argument("--vector-steps", type=int, default=200)
+    ap.add_argument("--sync-steps", type=int, default=5)
+    ap.add_argument(
+        "--substeps", type=int, default=None, help="RK4 steps per control period (default: env default)"
+    )
+    ap.add_argument("--env", choices=(*ENVS, "both"), default="both")
+    args = ap.parse_args(argv)
+    kw = {} if args.substeps is None else {"substeps": args.substeps}
+    n = args.num_envs
+    print(
+        f"cores {os.cpu_count()}, numba threads {numba.get_num_threads()}, "
+        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
+        f"NUMBA_THREADING_LAYER={os.environ.get('NUMBA_THREADING_LAYER', 'default')}, "
+        f"load average {os.getloadavg()}"
+    )
+    ok = True
+    for key in ENVS if args.env == "both" else (args.env,):
+        env_id = ENVS[key]
+        single = single_steps_per_s(env_id, args.single_steps, **kw)
+        vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
+        native, ends = vector_env_steps_per_s(vec, args.vector_steps)
+        vec.close()
+        sync = SyncVectorEnv([lambda env_id=env_id: gym.make(env_id, **kw) for _ in range(n)])
+        base, _ = vector_env_steps_per_s(sync, args.sync_steps)
+        sync.close()
+        ratio = native / base
+        checks = (single >= TARGET_SINGLE, native >= TARGET_VECTOR, ratio >= TARGET_RATIO)
+        ok &= all(checks)
+        mark = ["ok" if c else "BELOW TARGET" for c in checks]
+        print(f"{env_id} (substeps {kw.get('substeps', 'default')}):")
+        print(
+            f"  single env            {single:12,.0f} steps/s      (target {TARGET_SINGLE:,.0f}: {mark[0]})"
+        )
+        print(
+            f"  native vector N={n:<5d} {native:12,.0f} env-steps/s  "
+            f"(target {TARGET_VECTOR:,.0f}: {mark[1]}; {ends} episode ends)"
+        )
+        print(f"  SyncVectorEnv N={n:<5d} {base:12,.0f} env-steps/s  (baseline, {args.sync_steps} steps)")
+        print(f"  native / sync ratio   {ratio:12.1f}x            (target {TARGET_RATIO:.0f}x: {mark[2]})")
+    print(f"threading layer used: {numba.threading_layer()}; load average after {os.getloadavg()}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
