@@ -464,3 +464,22 @@ def test_default_gp_is_fast_on_a_few_thousand_samples():
     m = g.predict(xy)
     assert len(xy) > 3000
     assert np.sqrt(np.mean((m - field(xy)) ** 2)) < 0.5
+
+
+def test_line_spacing_survives_fix_noise_and_crossing_tie_lines():
+    """Logged positions at 10 Hz carry ~0.5 m independent fix noise while the craft moves
+    ~8 cm between fixes; tie lines of another file cross the lines. Neither may fake a spacing."""
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 250.0, 0.08)  # 0.8 m/s at 10 Hz
+    lines = []
+    for k in range(4):  # four 200 m north-south lines 25 m apart, alternating direction
+        north = t if k % 2 == 0 else 200.0 - t
+        lines.append(np.column_stack([np.full_like(t, 25.0 * k), north])[t <= 200.0])
+    xy = np.vstack(lines)
+    noisy = xy + rng.normal(0.0, 0.5, xy.shape)
+    tie = np.column_stack([np.arange(-10.0, 90.0, 0.08), np.full(1250, 100.0)])
+    allxy = np.vstack([noisy, tie + rng.normal(0.0, 0.5, tie.shape)])
+    group = np.r_[np.zeros(len(noisy)), np.ones(len(tie))]
+    seg = segment_lines(allxy, group=group)
+    assert np.unique(seg[group == 0]).size <= 8  # four lines, not thousands of fragments
+    assert median_line_spacing_m(allxy, seg, group) == pytest.approx(25.0, rel=0.05)

@@ -64,6 +64,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="force this UTM zone (default: zone of the survey centre)",
     )
     p.add_argument("--no-cv", action="store_true", help="skip the cross-validation")
+    p.add_argument(
+        "--no-level",
+        action="store_true",
+        help="do not level merged files against each other at their crossovers",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of subsamples and CV folds (default 0)")
     return p
 
@@ -137,6 +142,14 @@ def run(args: argparse.Namespace) -> int:
     truth = read_grid(args.truth_grid) if args.truth_grid else None
     e, n, utm = georeference(s["lat_deg"], s["lon_deg"], args.utm_zone)
     xy = np.column_stack([e, n])
+    leveling = None
+    if len(args.csv) > 1 and not args.no_level:
+        from asvsim.mapping.leveling import crossover_leveling
+
+        ref0 = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
+        track = s["file_index"].astype(int)
+        leveling = crossover_leveling(xy, s["F_nT"] - ref0, track)
+        s["F_nT"] = s["F_nT"] - leveling.offsets_nT[track]
     seg = segment_lines(xy, group=s["group"])
     params = {"rng": args.seed} if args.method in ("gp", "spline") else {}
     ds, gridders = build_map(
@@ -153,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         gridder_params=params,
         segments=seg,
+        group=s["file_index"],
         return_gridders=True,
     )
     t_map = time.perf_counter() - t0
@@ -168,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
             float(ds["grid_convergence_deg"].max()),
         ],
         "anomaly_reference": ds.attrs["anomaly_reference"],
+        "leveling": leveling.to_dict() if leveling is not None else None,
         "grid": {
             "resolution_m": ds.attrs["resolution_m"],
             "n_easting": ds.sizes["easting_m"],

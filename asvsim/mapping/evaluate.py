@@ -152,6 +152,11 @@ def evaluate_map(
         ok = mask & np.isfinite(err)
         res = _stats(err[ok], unit)
         res["n_mask_cells"] = int(mask.sum())
+        if name not in ANGULAR and ok.any():
+            # a uniform offset over the site is unobservable from the survey alone (calibration
+            # and levelling fix it against the reference model): report the errors without it
+            centred = err[ok] - np.mean(err[ok])
+            res[f"rmse_offset_removed_{unit}"] = float(np.sqrt(np.mean(centred**2)))
         std_name = STD_OF.get(name)
         if std_name in ds:
             sd = ds[std_name].values
@@ -159,6 +164,10 @@ def evaluate_map(
             if okc.any():
                 for k, z in Z.items():
                     res[f"coverage_{k}"] = float(np.mean(np.abs(err[okc]) <= z * sd[okc]))
+                if name not in ANGULAR:
+                    e0 = err[okc] - np.mean(err[okc])
+                    for k, z in Z.items():
+                        res[f"coverage_{k}_offset_removed"] = float(np.mean(np.abs(e0) <= z * sd[okc]))
                 res[f"mean_std_{unit}"] = float(np.mean(sd[okc]))
         bands = []
         for lo, hi in zip(edges[:-1], edges[1:], strict=True):

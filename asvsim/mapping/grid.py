@@ -30,11 +30,18 @@ MAX_GRID_CELLS = 4_000_000
 #: segment (degrees), a position jump (multiple of the median step) that starts one too,
 #: and the shortest segment counted as a survey line (fraction of the longest one).
 COURSE_WINDOW_M = 10.0
+# positions are smoothed over a quarter of a course window of travel (at most this many
+# samples) before courses are measured; the true step is measured over SPEED_LAG samples
+MAX_SMOOTH_SAMPLES = 51
+SMOOTH_WINDOW_FRACTION = 0.25
+SPEED_LAG = 50
 TURN_THRESHOLD_DEG = 30.0
 JUMP_FACTOR = 10.0
 MIN_LINE_FRACTION = 0.2
 #: Samples used to estimate the line spacing.
 SPACING_SUBSET = 5000
+# lines whose courses agree this closely (either direction) count as parallel
+PARALLEL_TOLERANCE_DEG = 20.0
 
 
 def auto_resolution_m(easting_m: ArrayLike, northing_m: ArrayLike) -> float:
@@ -99,6 +106,41 @@ def distance_to_track(grid_xy: NDArray, track_xy: NDArray) -> NDArray:
     return cKDTree(np.asarray(track_xy, float)).query(np.asarray(grid_xy, float), k=1)[0]
 
 
+def _smoothing_samples(xy: NDArray, course_window_m: float) -> int:
+    """Samples spanning ``SMOOTH_WINDOW_FRACTION`` of a course window of true travel.
+
+    The true step is the median net displacement over ``SPEED_LAG`` samples divided by the
+    lag, which fix noise cannot inflate the way it inflates sample-to-sample steps.
+    """
+    lag = min(SPEED_LAG, len(xy) - 1)
+    if lag < 1:
+        return 1
+    true_step = float(np.median(np.hypot(*(xy[lag:] - xy[:-lag]).T))) / lag
+    if true_step <= 0:
+        return 1
+    return int(np.clip(np.floor(SMOOTH_WINDOW_FRACTION * course_window_m / true_step), 1, MAX_SMOOTH_SAMPLES))
+
+
+def _smooth_within_groups(xy: NDArray, group: NDArray, samples: int) -> NDArray:
+    """Centred running mean of the positions over ``samples`` samples, within each group
+    (the window shrinks at a group's ends).
+
+    Logged positions carry independent fix noise (decimetres at 10 Hz) that dwarfs the few
+    centimetres a survey craft moves between fixes; on the raw positions the track length,
+    and with it the course window, would be mostly noise.
+    """
+    out = np.empty_like(xy)
+    half = samples // 2
+    for gid in np.unique(group):
+        idx = np.flatnonzero(group == gid)
+        p = xy[idx]
+        c = np.vstack([np.zeros((1, 2)), np.cumsum(p, axis=0)])
+        lo = np.clip(np.arange(len(p)) - half, 0, len(p))
+        hi = np.clip(np.arange(len(p)) + half + 1, 0, len(p))
+        out[idx] = (c[hi] - c[lo]) / (hi - lo)[:, None]
+    return out
+
+
 def segment_lines(
     xy: ArrayLike,
     group: ArrayLike | None = None,
@@ -127,6 +169,8 @@ def segment_lines(
     med = float(np.median(step[step > 0])) if np.any(step > 0) else 1.0
     brk = np.zeros(n, bool)
     brk[1:] = (np.diff(g) != 0) | (step > JUMP_FACTOR * med)
+    xy = _smooth_within_groups(xy, np.cumsum(brk), _smoothing_samples(xy, course_window_m))
+    step = np.hypot(*np.diff(xy, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(np.where(brk[1:], 0.0, step))])
     lo = np.searchsorted(s, s - 0.5 * course_window_m, side="left")
     hi = np.searchsorted(s, s + 0.5 * course_window_m, side="right") - 1
@@ -160,24 +204,48 @@ def survey_lines(xy: ArrayLike, segments: NDArray) -> NDArray:
     return keep[segments] & (length[segments] > 0)
 
 
-def median_line_spacing_m(xy: ArrayLike, segments: NDArray) -> float | None:
-    """Median distance from survey-line samples to the nearest sample of another line.
+def _segment_courses(xy: NDArray, segments: NDArray) -> NDArray:
+    """Course (rad, of the end-to-end chord) of every segment id."""
+    n_seg = segments.max() + 1
+    first = np.full(n_seg, -1)
+    last = np.zeros(n_seg, int)
+    idx = np.arange(len(xy))
+    first[segments[::-1]] = idx[::-1]
+    last[segments] = idx
+    d = xy[last] - xy[np.maximum(first, 0)]
+    return np.arctan2(d[:, 0], d[:, 1])
 
-    Returns None when fewer than two survey lines exist.
+
+def median_line_spacing_m(xy: ArrayLike, segments: NDArray, group: ArrayLike | None = None) -> float | None:
+    """Median distance from survey-line samples to the nearest sample of another PARALLEL line.
+
+    Only lines of the same group (file) whose courses agree within ``PARALLEL_TOLERANCE_DEG``
+    (either way along) count: tie lines cross the survey lines and overlapping tracks of other
+    files lie anywhere, so neither says how far apart a survey's lines are.
+
+    Returns None when no two parallel lines exist.
     """
     xy = np.asarray(xy, float)
+    g = np.zeros(len(xy)) if group is None else np.asarray(group, float)
     on = survey_lines(xy, segments)
-    ids = np.unique(segments[on])
-    if ids.size < 2:
+    if not np.any(on):
         return None
-    P, S = xy[on], segments[on]
-    stride = max(1, len(P) // SPACING_SUBSET)
-    P, S = P[::stride], S[::stride]
-    ids = np.unique(S)
-    if ids.size < 2:
+    course = _segment_courses(xy, segments)
+    stride = max(1, int(on.sum()) // SPACING_SUBSET)
+    P, S, G = xy[on][::stride], segments[on][::stride], g[on][::stride]
+    tol = np.deg2rad(PARALLEL_TOLERANCE_DEG)
+    dists = []
+    for sid in np.unique(S):
+        here = S == sid
+        # parallel or anti-parallel: the course difference folded to [0, pi/2]
+        diff = np.abs(wrap_angle(course[S] - course[sid]))
+        diff = np.minimum(diff, np.pi - diff)
+        other = (S != sid) & (G == G[here][0]) & (diff < tol)
+        if np.any(other):
+            dists.append(cKDTree(P[other]).query(P[here])[0])
+    if not dists:
         return None
-    d = np.concatenate([cKDTree(P[S != s]).query(P[S == s])[0] for s in ids])
-    return float(np.median(d))
+    return float(np.median(np.concatenate(dists)))
 
 
 def mapped_mask(distance_m: NDArray, mask_distance_m: float) -> NDArray:

@@ -100,6 +100,7 @@ def build_map(
     method: str = "gp",
     gridder_params: dict | None = None,
     segments: ArrayLike | None = None,
+    group: ArrayLike | None = None,
     return_gridders: bool = False,
 ) -> xr.Dataset | tuple[xr.Dataset, dict]:
     """Grid F (as an anomaly), D and I from samples into a CF map dataset.
@@ -128,6 +129,8 @@ def build_map(
         Keyword arguments of the gridder.
     segments : array_like (n,) of int or None
         Survey-line segment of each sample (``segment_lines``); None segments by course.
+    group : array_like (n,) or None
+        Source file of each sample: line spacing is measured between lines of one file.
     return_gridders : bool
         Also return the fitted gridders ``{"anomaly": ..., "D": ..., "I": ...}``.
 
@@ -150,7 +153,7 @@ def build_map(
             )
     xy = np.column_stack([e, n])
     seg = segment_lines(xy) if segments is None else np.asarray(segments, int)
-    spacing = median_line_spacing_m(xy, seg) if len(xy) > 1 else None
+    spacing = median_line_spacing_m(xy, seg, group) if len(xy) > 1 else None
     extent = float(np.hypot(np.ptp(e), np.ptp(n)))
     res = auto_resolution_m(e, n) if resolution_m is None else float(resolution_m)
     if mask_distance_m is None:

@@ -145,7 +145,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, progress=None) -> M
     if scenario.cfg["world"]:
         from asvsim.mission.survey import build_survey
 
-        result.extras["survey"] = build_survey(scenario, table, track.seed)
+        result.extras["survey"] = build_survey(scenario, table, track.seed, nav_record)
         metrics["magnetometer_samples"] = len(result.extras["survey"].log["time_s"])
     return result
 

@@ -4,8 +4,9 @@ The magnetometer samples the true field of the :class:`~asvsim.field.MagneticWor
 own position (the vessel position plus the mounting lever arm rotated by the true attitude,
 at its mounting depth), through the distortion model of :mod:`asvsim.sensors.magnetometer`
 with the thruster currents of the run. The log records what the vehicle's own sensors say:
-attitude from the FOG model (noise and bias), position from the GNSS model (noise; dropouts
-bridged by interpolation, as a logger would). truth.csv holds the true field at the sensor for
+attitude from the FOG model (noise and bias), position from the navigation solution (the EKF
+estimate carried to the sensor) or, without the EKF, from single GNSS fixes (dropouts bridged by
+interpolation, as a logger would). truth.csv holds the true field at the sensor for
 the same rows and times; truth.json the true distortion, sensor and world parameters.
 
 A survey is made when the scenario has a ``[world]`` table (its keys: docs/field.md; sensor
@@ -99,7 +100,7 @@ def _resample(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
     return np.interp(t_new, t, y)
 
 
-def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
+def build_survey(scenario, table: dict[str, np.ndarray], seed: int, navigation=None) -> Survey:
     """Simulate the magnetometer, FOG and GNSS along a track table (see module doc).
 
     Parameters
@@ -109,6 +110,9 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
         The track.csv columns of the run (:func:`asvsim.mission.runner.track_table`).
     seed : int
         The run's seed (each sensor has its own stream).
+    navigation : NavigationRecord, optional
+        The EKF's estimates of the run. When given, the logged position is the navigation
+        solution at the sensor (what a survey logger records); otherwise single GNSS fixes.
     """
     where = scenario.where
     world, mag, att, gnss = sensor_models(scenario, seed)
@@ -133,10 +137,17 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int) -> Survey:
     euler_meas = measure_attitude(att, np.column_stack([roll, pitch, yaw]), stream(seed, 0, "attitude"), t)
     at_sensor = dataclasses.replace(gnss, antenna_offset_m=np.zeros(3))  # position of the sensor itself
     gn, ge, valid = measure_gnss(at_sensor, sensor[:, 0], sensor[:, 1], yaw, t, stream(seed, 0, "gnss"))
+    if navigation is not None and len(navigation.time_s) > 1:
+        est = navigation.estimate
+        en = np.interp(t, navigation.time_s, est[:, 0])
+        ee = np.interp(t, navigation.time_s, est[:, 1])
+        epsi = np.interp(t, navigation.time_s, np.unwrap(est[:, 2]))
+        lever = mag.lever_arm_m
+        gn = en + np.cos(epsi) * lever[0] - np.sin(epsi) * lever[1]
+        ge = ee + np.sin(epsi) * lever[0] + np.cos(epsi) * lever[1]
+        valid = np.ones_like(t, bool)
     if not np.any(valid):
-        raise ScenarioError(
-            f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s"
-        )
+        raise ScenarioError(f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s")
     gn = np.interp(t, t[valid], gn[valid])
     ge = np.interp(t, t[valid], ge[valid])
     lat, lon = scenario.frame.to_geodetic(gn, ge)
