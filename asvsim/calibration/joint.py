@@ -17,6 +17,12 @@ a bias, most of all when it is sampled mostly on some headings. ``joint`` altern
 5. refit with ``r_i = R_i^T B_ref,i`` and repeat until the RMS change of the mapped anomaly
    between iterations is below ``tol * F_ref`` (or ``max_iter`` is reached, with a warning).
 
+The plain alternation contracts slowly where the anomaly is strongly tied to heading (a few
+per cent per sweep), so a change-based stop would halt far from the fixed point. The sweeps
+are therefore accelerated (Anderson mixing of the last ``ANDERSON_DEPTH`` iterates, reset when
+a residual grows), and the gridder's hyperparameters are learned on the first map and then
+kept, so every sweep applies the same smoother.
+
 The gridder is injected: ``gridder_factory()`` returns an object with
 ``fit(xy (n, 2) m, values (n,)) -> self`` and ``predict(xy (m, 2), return_std=False)``
 returning the mean (or ``(mean, std)``). Positions are UTM easting/northing relative to the
@@ -41,9 +47,14 @@ from asvsim.calibration.diagnostics import (
 )
 from asvsim.errors import CalibrationError
 
-#: Default convergence tolerance: RMS map change relative to F_ref (1e-5 ~ 0.5 nT).
-DEFAULT_TOL = 1e-5
-DEFAULT_MAX_ITER = 10
+#: Default convergence tolerance: RMS map change relative to F_ref (1e-6 ~ 0.05 nT): the
+#: accelerated residuals are not monotone, so a looser stop can halt before the fixed point.
+DEFAULT_TOL = 1e-6
+DEFAULT_MAX_ITER = 25
+#: Iterates mixed by the Anderson acceleration of the calibrate-map fixed point.
+ANDERSON_DEPTH = 5
+#: A residual this many times larger than the last one resets the acceleration.
+ANDERSON_RESET_GROWTH = 2.0
 DEFAULT_MAX_MAP_SAMPLES = 4000
 
 
@@ -57,6 +68,22 @@ def default_gridder_factory() -> Any:
         raise CalibrationError(
             f"method 'joint' needs the gridder asvsim.mapping.GRIDDERS['gp'], unavailable: {exc}"
         ) from None
+
+
+def _anderson_step(xs: list[NDArray], gs: list[NDArray]) -> NDArray:
+    """Next iterate of the fixed point x = G(x) by Anderson acceleration (type II).
+
+    With residuals f_j = G(x_j) - x_j over the last iterates, the mixing weights minimise the
+    norm of the combined residual; with one iterate this is the plain step x = G(x).
+    """
+    g = gs[-1]
+    if len(xs) < 2:
+        return g
+    f = [gj - xj for xj, gj in zip(xs, gs, strict=True)]
+    dF = np.column_stack([f[j + 1] - f[j] for j in range(len(f) - 1)])
+    dG = np.column_stack([gs[j + 1] - gs[j] for j in range(len(gs) - 1)])
+    gamma = np.linalg.lstsq(dF, f[-1], rcond=None)[0]
+    return g - dG @ gamma
 
 
 def _predict_mean(gridder: Any, xy: NDArray) -> NDArray:
@@ -128,22 +155,40 @@ class JointCalibrator(AffineCalibrator):
         stride = max(1, int(np.ceil(len(xy) / int(self.max_map_samples))))
         sub = slice(None, None, stride)
         sol = self._solve(data, data.r, diag)
+        hyper: list = []  # the gridder whose hyperparameters are kept after the first map
+
+        def mapped(solution) -> NDArray:
+            """One sweep G: calibrate -> F -> map the anomaly (median-free) at every sample."""
+            cur = data.currents if solution.current_coeffs.shape[1] else None
+            F = np.linalg.norm(self._apply(data.m, cur), axis=1)
+            g = hyper[0].frozen() if hyper and hasattr(hyper[0], "frozen") else factory()
+            g = g.fit(xy[sub], (F - F_ref)[sub])
+            if not hyper:
+                hyper.append(g)
+            out = _predict_mean(g, xy)
+            return out - np.median(out)
+
         anomaly = np.zeros(len(xy))
         history: list[float] = []
         converged = False
+        xs: list[NDArray] = []
+        gs: list[NDArray] = []
         for _ in range(int(self.max_iter)):
-            cur = data.currents if sol.current_coeffs.shape[1] else None
-            F = np.linalg.norm(self._apply(data.m, cur), axis=1)
-            gridder = factory().fit(xy[sub], (F - F_ref)[sub])
-            new = _predict_mean(gridder, xy)
-            new -= np.median(new)
-            change = float(np.sqrt(np.mean((new - anomaly) ** 2)))
+            g_val = mapped(sol)
+            resid = g_val - anomaly
+            change = float(np.sqrt(np.mean(resid**2)))
+            if history and change > ANDERSON_RESET_GROWTH * history[-1]:
+                xs, gs = [], []  # the extrapolation overshot: restart from plain iteration
             history.append(change)
-            anomaly = new
-            sol = self._solve(data, data.r * (1.0 + anomaly / F_ref)[:, None], diag)
+            xs.append(anomaly)
+            gs.append(g_val)
             if change < self.tol * F_ref:
+                anomaly = g_val
                 converged = True
+                sol = self._solve(data, data.r * (1.0 + anomaly / F_ref)[:, None], diag)
                 break
+            anomaly = _anderson_step(xs[-ANDERSON_DEPTH - 1 :], gs[-ANDERSON_DEPTH - 1 :])
+            sol = self._solve(data, data.r * (1.0 + anomaly / F_ref)[:, None], diag)
         if not converged:
             warn(
                 f"joint: the anomaly map still changed by {history[-1]:.3g} nT after "
