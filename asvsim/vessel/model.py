@@ -80,12 +80,10 @@ def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, 
     q = u_rw * u_rw + v_rw * v_rw
     if q == 0.0:
         return 0.0, 0.0, 0.0
-    gamma = -math.atan2(v_rw, u_rw)
-    return (
-        -pv[P_WX] * q * math.cos(gamma),
-        pv[P_WY] * q * math.sin(gamma),
-        pv[P_WN] * q * math.sin(2.0 * gamma),
-    )
+    # gamma = -atan2(v_rw, u_rw), written without trigonometry: cos g = u_rw/V, sin g = -v_rw/V
+    speed = math.sqrt(q)
+    cg, sg = u_rw / speed, -v_rw / speed
+    return -pv[P_WX] * q * cg, pv[P_WY] * q * sg, pv[P_WN] * q * 2.0 * sg * cg
 
 
 @njit(cache=True)
