@@ -28,6 +28,8 @@ SMOOTHING_HOLDOUT = 0.2
 #: Above this many nodes the spline uses local neighbourhoods instead of one global solve.
 GLOBAL_SPLINE_MAX = 2000
 SPLINE_NEIGHBORS = 64
+# growth factor of the thinning cell while too many samples remain for a global spline
+THIN_GROWTH = 1.25
 
 
 def _dedupe(xy: NDArray, v: NDArray) -> tuple[NDArray, NDArray]:
@@ -143,9 +145,24 @@ class SplineGridder(_Baseline):
         return float(best)
 
     def fit(self, xy: ArrayLike, values: ArrayLike) -> SplineGridder:
-        """Fit the spline; see :meth:`GPGridder.fit` for the arguments."""
+        """Fit the spline; see :meth:`GPGridder.fit` for the arguments.
+
+        Dense track data are first averaged in square cells, the cell doubling until at most
+        ``GLOBAL_SPLINE_MAX`` remain (unless ``neighbors`` is given): a local spline whose
+        neighbourhood is a run of nearly collinear samples along one line is ill-conditioned
+        across the line and overshoots wildly between lines.
+        """
         xy, v = check_samples(xy, values, 3)
         xy, v = _dedupe(xy, v)
+        self.cell_m_ = 0.0
+        if self.neighbors is None and v.size > GLOBAL_SPLINE_MAX:
+            cell = float(np.ptp(xy, axis=0).max()) / np.sqrt(GLOBAL_SPLINE_MAX)
+            while True:
+                xy_c, v_c, _ = thin_by_cells(xy, v, cell)
+                if v_c.size <= GLOBAL_SPLINE_MAX:
+                    break
+                cell *= THIN_GROWTH
+            xy, v, self.cell_m_ = xy_c, v_c, cell
         self.origin_ = xy.mean(0)
         self._scale = float(np.ptp(xy, axis=0).max())
         X = (xy - self.origin_) / self._scale
