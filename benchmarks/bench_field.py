@@ -101,9 +101,7 @@ def bench_dipoles(
     }
 
 
-def bench_random_field(
-    n_points: int = 100_000, n_modes: int = 400, repeats: int = 2
-) -> dict[str, float]:
+def bench_random_field(n_points: int = 100_000, n_modes: int = 400, repeats: int = 2) -> dict[str, float]:
     """Time a random geology field (n_modes spectral modes) at n_points points."""
     rf = RandomField(30.0, 150.0, 3.0, 20.0, 3000.0, n_modes=n_modes, seed=1)
     rng = np.random.default_rng(1)
@@ -117,8 +115,7 @@ def bench_truth_grid(n_side: int = 200) -> dict[str, float]:
     cfg = {
         "date": "2026-05-01",
         "dipoles": [
-            {"position_m": [float(k) * 50, 0.0, 10.0], "moment_Am2": [0.0, 0.0, 1e3]}
-            for k in range(20)
+            {"position_m": [float(k) * 50, 0.0, 10.0], "moment_Am2": [0.0, 0.0, 1e3]} for k in range(20)
         ],
         "prisms": [
             {
@@ -151,9 +148,7 @@ def main() -> int:
         f"{'met' if d['vectorised_s'] < DIPOLE_TARGET_S else 'MISSED'})"
     )
     print(f"  naive loop (scaled)  {d['naive_scaled_s']:.2f} s")
-    print(
-        f"  ratio naive/vector   {d['speedup']:.0f}x   (max |diff| {d['max_abs_diff_nT']:.2e} nT)"
-    )
+    print(f"  ratio naive/vector   {d['speedup']:.0f}x   (max |diff| {d['max_abs_diff_nT']:.2e} nT)")
     r = bench_random_field(args.points)
     print(f"random field: 400 modes x {args.points} points  {r['random_field_s']:.3f} s")
     g = bench_truth_grid()

@@ -71,9 +71,7 @@ def _segments(pattern: str, leg_s: float) -> list[tuple[float, float]]:
     raise ValueError(pattern)
 
 
-def yaw_schedule(
-    pattern: str, n: int, dt: float, leg_s: float, yaw0_deg: float = 0.0
-) -> np.ndarray:
+def yaw_schedule(pattern: str, n: int, dt: float, leg_s: float, yaw0_deg: float = 0.0) -> np.ndarray:
     """True (smooth) yaw in degrees at n samples."""
     seg = _segments(pattern, leg_s)
     rates = []
@@ -131,11 +129,7 @@ def make_survey(
     distortion = distortion or Distortion()
     t = t0_s + np.arange(n) * dt
     ph = rng.uniform(0, 2 * np.pi, 6)
-    yaw = (
-        yaw_schedule(pattern, n, dt, leg_s, yaw0_deg)
-        if yaw_deg is None
-        else np.asarray(yaw_deg, float)
-    )
+    yaw = yaw_schedule(pattern, n, dt, leg_s, yaw0_deg) if yaw_deg is None else np.asarray(yaw_deg, float)
     yaw = yaw + yaw_wave_deg * np.sin(2 * np.pi * 0.12 * t + ph[4])
     roll = heel_deg + tilt_deg * (
         0.7 * np.sin(2 * np.pi * 0.25 * t + ph[0]) + 0.3 * np.sin(2 * np.pi * 0.41 * t + ph[1])
@@ -197,9 +191,7 @@ def make_survey(
     return Survey(SurveyLog(cols), truth, distortion, R, B, north, east)
 
 
-def crossing_survey(
-    rng: np.random.Generator, n_lines: int = 8, leg_s: float = 80.0, **kw
-) -> Survey:
+def crossing_survey(rng: np.random.Generator, n_lines: int = 8, leg_s: float = 80.0, **kw) -> Survey:
     """Two boustrophedon blocks over one square: north-south lines stepping east (headings
     0..180 deg), then east-west lines stepping south over the northern half only (headings
     90..270 deg). Keyword arguments go to :func:`make_survey` for both blocks."""

@@ -223,9 +223,7 @@ def test_3d_is_exact_on_level_yaw_only_data():
     assert np.allclose(out.mag_cal_nT, r_true(sv), atol=1e-5)
     assert np.linalg.det(cal.rotation_) == pytest.approx(1.0)
     p = cal.method_parameters()
-    assert p["alpha_deg"] == pytest.approx(
-        np.rad2deg(np.arccos(B_REF[2] / np.linalg.norm(B_REF))), abs=1e-9
-    )
+    assert p["alpha_deg"] == pytest.approx(np.rad2deg(np.arccos(B_REF[2] / np.linalg.norm(B_REF))), abs=1e-9)
     assert p["R_ref_nT"] == pytest.approx(np.hypot(*B_REF[:2]), rel=1e-12)
 
 

@@ -72,9 +72,7 @@ IGRF_TOL_NT = 0.3
 def test_wmm_official_test_values(model, rows):
     for year, h_km, lat, lon, x, y, z in rows:
         b = reference_field(lat, lon, h_km * 1000.0, year, model=model)
-        np.testing.assert_allclose(
-            b, [x, y, z], atol=WMM_TOL_NT, err_msg=f"{model} {year} {lat} {lon}"
-        )
+        np.testing.assert_allclose(b, [x, y, z], atol=WMM_TOL_NT, err_msg=f"{model} {year} {lat} {lon}")
 
 
 def test_wmm2025_test_value_at_altitude_vectorised():

@@ -96,9 +96,7 @@ def test_dipole_at_its_own_position_is_nan_without_warning():
 
 
 # ------------------------------------------------------------------------------- prism
-PRISM = Prism(
-    north_m=(-5.0, 5.0), east_m=(-3.0, 4.0), down_m=(10.0, 20.0), magnetization_Am=(1.0, -2.0, 3.0)
-)
+PRISM = Prism(north_m=(-5.0, 5.0), east_m=(-3.0, 4.0), down_m=(10.0, 20.0), magnetization_Am=(1.0, -2.0, 3.0))
 
 
 def test_prism_far_field_is_its_dipole():
@@ -131,9 +129,7 @@ def test_prism_tensor_laplace_and_poisson():
     outside = np.array([[0.0, 0.0, 0.0], [30.0, 10.0, 15.0], [0.0, 0.0, 25.0], [5.0, 0.0, 0.0]])
     inside = np.array([[0.0, 0.0, 15.0], [4.9, 3.9, 10.1]])
     args = (PRISM.north_m, PRISM.east_m, PRISM.down_m)
-    np.testing.assert_allclose(
-        np.trace(prism_tensor(outside, *args), axis1=1, axis2=2), 0.0, atol=1e-12
-    )
+    np.testing.assert_allclose(np.trace(prism_tensor(outside, *args), axis1=1, axis2=2), 0.0, atol=1e-12)
     np.testing.assert_allclose(
         np.trace(prism_tensor(inside, *args), axis1=1, axis2=2), -4 * np.pi, atol=1e-12
     )
@@ -202,9 +198,7 @@ def test_random_field_decays_upward_and_rejects_points_in_sources():
     x = np.linspace(-3000.0, 3000.0, 61)
     nn, ee = np.meshgrid(x, x)
     plane = np.stack([nn.ravel(), ee.ravel(), np.zeros(nn.size)], -1)
-    rms = [
-        np.sqrt(np.mean(rf.field_ned(plane + [0, 0, d]) ** 2)) for d in (10.0, 0.0, -20.0, -60.0)
-    ]
+    rms = [np.sqrt(np.mean(rf.field_ned(plane + [0, 0, d]) ** 2)) for d in (10.0, 0.0, -20.0, -60.0)]
     assert rms[0] > rms[1] > rms[2] > rms[3]
     with pytest.raises(FieldModelError, match="depth"):
         rf.field_ned([[0.0, 0.0, 20.0]])
@@ -221,9 +215,7 @@ def test_random_field_config_errors():
     with pytest.raises(ScenarioError, match=r"world.random_field.depth_m"):
         RandomField.from_config({**RF, "depth_m": -1.0}, "world.random_field")
     with pytest.raises(ScenarioError, match=r"unknown key world.random_field.amplitude\b"):
-        RandomField.from_config(
-            {"amplitude": 1.0, "correlation_length_m": 1.0}, "world.random_field"
-        )
+        RandomField.from_config({"amplitude": 1.0, "correlation_length_m": 1.0}, "world.random_field")
 
 
 # ------------------------------------------------------------------------- superposition

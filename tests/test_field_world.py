@@ -62,9 +62,7 @@ def test_core_at_origin_is_the_model():
     np.testing.assert_allclose(w.core_field_ned([[0.0, 0.0, 0.0]])[0], w.core_ned)
 
 
-@pytest.mark.parametrize(
-    "offset", [(10_000.0, 0.0, 0.0), (0.0, -10_000.0, 0.0), (-7071.0, 7071.0, -50.0)]
-)
+@pytest.mark.parametrize("offset", [(10_000.0, 0.0, 0.0), (0.0, -10_000.0, 0.0), (-7071.0, 7071.0, -50.0)])
 def test_first_order_core_within_documented_truncation_at_10_km(offset):
     w = MagneticWorld(FRAME, DATE, model="IGRF")
     lat, lon = FRAME.to_geodetic(offset[0], offset[1], offset[2])
@@ -109,15 +107,9 @@ def test_config_round_trip_rebuilds_same_world(world):
 
 def test_same_rng_seed_same_world_different_seed_different():
     pts = np.array([[10.0, 20.0, 0.5], [300.0, -200.0, 0.5]])
-    a = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(5)).field_ned(
-        pts, [1.0, 2.0]
-    )
-    b = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(5)).field_ned(
-        pts, [1.0, 2.0]
-    )
-    c = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(6)).field_ned(
-        pts, [1.0, 2.0]
-    )
+    a = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(5)).field_ned(pts, [1.0, 2.0])
+    b = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(5)).field_ned(pts, [1.0, 2.0])
+    c = MagneticWorld.from_config(CONFIG, FRAME, np.random.default_rng(6)).field_ned(pts, [1.0, 2.0])
     np.testing.assert_array_equal(a, b)
     assert np.abs(a - c).max() > 0.01
 

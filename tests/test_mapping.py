@@ -185,6 +185,136 @@ def test_coverage_on_data_from_the_prior():
     assert 0.60 <= np.mean(covs["68"]) <= 0.76
 
 
+def gp2_draw(rng, X, comps, jitter=1e-6):
+    """A draw from the GP prior with the sum of SE components [(length_m, std), ...]."""
+    D2 = cdist(X, X, "sqeuclidean")
+    K = sum(s**2 * np.exp(-0.5 * D2 / ell**2) for ell, s in comps)
+    K += jitter * K[0, 0] * np.eye(len(X))
+    with blas_threads(1):
+        return np.linalg.cholesky(K) @ rng.standard_normal(len(X))
+
+
+def test_two_components_recover_two_known_length_scales():
+    rng = np.random.default_rng(21)
+    X = rng.uniform(0, 200, (900, 2))
+    f = gp2_draw(rng, X, [(6.0, 5.0), (50.0, 12.0)])
+    y = 100.0 + f + 0.5 * rng.standard_normal(len(X))
+    g = GPGridder(thin_cell_fraction=None, rng=0).fit(X, y)
+    assert g.n_components_ == 2
+    assert g.length_scales_m_[0] == pytest.approx(6.0, rel=0.15)
+    assert g.length_scales_m_[1] == pytest.approx(50.0, rel=0.35)
+    assert g.signal_stds_nT_[0] == pytest.approx(5.0, rel=0.2)
+    assert g.noise_std_nT_ == pytest.approx(0.5, rel=0.15)
+    # the documented summaries: dominant length scale, combined prior std
+    assert g.length_scale_m_ == g.length_scales_m_[int(np.argmax(g.signal_stds_nT_))]
+    assert g.signal_std_nT_ == pytest.approx(np.hypot(*g.signal_stds_nT_))
+    one = GPGridder(thin_cell_fraction=None, rng=0, components=1).fit(X, y)
+    assert one.n_components_ == 1 and one.log_marginal_likelihood_ < g.log_marginal_likelihood_ - 20
+    d = g.to_dict()
+    assert d["n_components"] == 2 and len(d["length_scales_m"]) == 2
+    # frozen() keeps both components and refits without optimising
+    h = g.frozen().fit(X, y)
+    assert h.length_scales_m_ == pytest.approx(g.length_scales_m_)
+    assert h.signal_stds_nT_ == pytest.approx(g.signal_stds_nT_)
+    assert np.allclose(h.predict(X[:50]), g.predict(X[:50]), atol=1e-6 * np.std(y))
+
+
+def test_one_scale_data_keep_one_component():
+    # the BIC test: a second component must pay for its two extra parameters
+    rng = np.random.default_rng(11)
+    X = rng.uniform(0, 400, (600, 2))
+    y = gp_draw(rng, X, 45.0, 12.0) + 1.5 * rng.standard_normal(len(X))
+    g = GPGridder(thin_cell_fraction=None).fit(X, y)
+    h = GPGridder(thin_cell_fraction=None, components=1).fit(X, y)
+    assert g.n_components_ == 1
+    assert g.length_scales_m_ == pytest.approx(h.length_scales_m_, rel=1e-9)
+    assert np.allclose(g.predict(X[:20]), h.predict(X[:20]))
+
+
+def test_component_arguments_are_checked():
+    X = np.random.default_rng(0).uniform(0, 50, (30, 2))
+    for kw in (
+        dict(components=3),
+        dict(length_scale_m=(1.0, 2.0, 3.0)),
+        dict(length_scale_m=(5.0, 20.0), signal_std_nT=1.0),
+        dict(length_scale_m=-1.0),
+    ):
+        with pytest.raises(MappingError):
+            GPGridder(**kw).fit(X, X[:, 0])
+    # fixed two-component values are used as given (sorted by length scale)
+    g = GPGridder((20.0, 2.0), (1.0, 3.0), 0.1).fit(X, X[:, 0])
+    assert g.length_scales_m_ == pytest.approx([2.0, 20.0]) and g.n_components_ == 2
+
+
+def two_scale_survey(seed, spacing_m=30.0):
+    """A smooth long-wavelength field (widths 50-90 m) plus a few sharp bumps (4-8 m) on
+    lawnmower lines wider apart than the bumps, 1 nT noise."""
+    rng = np.random.default_rng(seed)
+    broad = random_bumps(rng, (-100, 400, -100, 400), n_bumps=10, amplitude_nT=30.0, width_m=(50.0, 90.0))
+    sharp = random_bumps(rng, (0, 300, 0, 300), n_bumps=6, amplitude_nT=40.0, width_m=(4.0, 8.0))
+    xy, _ = lawnmower(300, 300, spacing_m, 2.0)
+    y = broad(xy) + sharp(xy) + rng.standard_normal(len(xy))
+    gx, gy = np.meshgrid(np.arange(0, 301, 2.5), np.arange(0, 301, 2.5))
+    q = np.column_stack([gx.ravel(), gy.ravel()])
+    q = q[distance_to_track(q, xy) <= 0.5 * spacing_m]
+    return xy, y, q, broad(q) + sharp(q)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_two_components_beat_one_and_linear_on_a_two_scale_field(seed):
+    xy, y, q, truth = two_scale_survey(seed)
+    rmse, cov = {}, {}
+    for name, g in (
+        ("gp2", GPGridder(rng=0)),
+        ("gp1", GPGridder(components=1, rng=0)),
+        ("linear", LinearGridder()),
+    ):
+        m, sd = g.fit(xy, y).predict(q, return_std=True)
+        rmse[name] = np.sqrt(np.nanmean((m - truth) ** 2))
+        cov[name] = np.mean(np.abs(m - truth) <= Z["95"] * sd)
+        if name == "gp2":
+            assert g.n_components_ == 2 and g.length_scales_m_[1] > 3 * g.length_scales_m_[0]
+    assert rmse["gp2"] < rmse["gp1"] and rmse["gp2"] < rmse["linear"], rmse
+    assert cov["gp2"] > 0.9
+
+
+def test_two_component_coverage_on_data_from_the_prior():
+    covs = {"68": [], "95": []}
+    for seed in range(2):
+        rng = np.random.default_rng(seed)
+        xy, _ = lawnmower(240, 240, 20, 2.0)
+        gx, gy = np.meshgrid(np.arange(0, 241, 10.0), np.arange(0, 241, 10.0))
+        q = np.column_stack([gx.ravel(), gy.ravel()])
+        f = gp2_draw(rng, np.vstack([xy, q]), [(8.0, 4.0), (50.0, 10.0)])
+        y = f[: len(xy)] + 0.5 * rng.standard_normal(len(xy))
+        g = GPGridder(rng=rng).fit(xy, y)
+        assert g.n_components_ == 2
+        m, sd = g.predict(q, return_std=True)
+        for k in covs:
+            covs[k].append(np.mean(np.abs(m - f[len(xy) :]) <= Z[k] * sd))
+    assert 0.91 <= np.mean(covs["95"]) <= 0.98
+    assert 0.58 <= np.mean(covs["68"]) <= 0.78
+
+
+def test_two_component_tiles_agree_with_exact():
+    # tiles: fine samples within 2.5 l1 of the support plus coarse averages out to 2.5 l2
+    rng = np.random.default_rng(4)
+    xy, _ = lawnmower(400, 400, 20, 2.0)
+    y = gp2_draw(rng, xy[::2], [(6.0, 3.0), (60.0, 10.0)])
+    y = np.interp(np.arange(len(xy)), np.arange(0, len(xy), 2), y) + 0.3 * rng.standard_normal(len(xy))
+    kw = dict(length_scale_m=(6.0, 60.0), signal_std_nT=(3.0, 10.0), noise_std_nT=0.3, mean=0.0)
+    ge = GPGridder(scheme="exact", **kw).fit(xy, y)
+    gt = GPGridder(scheme="tiles", tile_max_samples=800, **kw).fit(xy, y)
+    assert gt.scheme_ == "tiles" and gt.n_tiles_ > 4
+    assert max(gp.X.shape[0] for gp in gt._gps) <= 800
+    q = rng.uniform(0, 400, (1500, 2))
+    m1, s1 = ge.predict(q, True)
+    m2, s2 = gt.predict(q, True)
+    assert np.sqrt(np.mean((m1 - m2) ** 2)) < 0.06 * np.mean(s1)
+    # (measured: 3.8 % RMS; the tiles' std never below the exact one, median ratio 1.0003)
+    assert np.mean(s2 >= s1 * (1 - 1e-6)) > 0.97 and np.median(s2 / s1) < 1.05
+
+
 def test_thinning_keeps_counts_and_means():
     rng = np.random.default_rng(3)
     xy = rng.uniform(0, 10, (500, 2))

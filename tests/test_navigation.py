@@ -153,9 +153,7 @@ def test_heading_tracks_across_the_wrap(monte_carlo):
     crossings = np.abs(np.diff(psi, axis=0)) > np.pi
     assert crossings.any(), "the trajectory must cross +-pi"
     # after a 10 s transient from the drawn initial error (2 deg std)
-    errs = np.concatenate(
-        [wrap_angle(r[0][100:, 2] - truth[100:, j, 2]) for j, r in enumerate(results)]
-    )
+    errs = np.concatenate([wrap_angle(r[0][100:, 2] - truth[100:, j, 2]) for j, r in enumerate(results)])
     assert np.all(np.abs(errs) < math.radians(5 * HEADING_STD_DEG))
     assert np.sqrt(np.mean(errs**2)) < math.radians(HEADING_STD_DEG)
     est_psi = np.concatenate([r[0][:, 2] for r in results])

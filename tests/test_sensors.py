@@ -50,9 +50,7 @@ def test_zero_distortion_is_exact_rotation(seed, n):
     ideal = MagnetometerParams()
     assert np.array_equal(measure_magnetometer(ideal, R, B, currents, t, rng), expected)
     assert np.array_equal(measure_magnetometer(ideal, R, B, None, t, rng), expected)
-    cfg_ideal = MagnetometerParams.from_config(
-        {"distortion": "none", "noise_density_nT_rtHz": 0.0}, rng
-    )
+    cfg_ideal = MagnetometerParams.from_config({"distortion": "none", "noise_density_nT_rtHz": 0.0}, rng)
     assert np.array_equal(measure_magnetometer(cfg_ideal, R, B, currents, t, rng), expected)
 
 
@@ -65,10 +63,7 @@ def test_distortion_model_matches_formula():
     m = measure_magnetometer(p, R, B, i, np.arange(200) * 0.1, rng)
     S, C = p.S, p.C
     want = np.array(
-        [
-            S @ C @ R[j].T @ B[j] + p.hard_iron_nT + p.current_coeffs_nT_per_A @ i[j]
-            for j in range(200)
-        ]
+        [S @ C @ R[j].T @ B[j] + p.hard_iron_nT + p.current_coeffs_nT_per_A @ i[j] for j in range(200)]
     )
     np.testing.assert_allclose(m, want, rtol=0, atol=1e-8)
     np.testing.assert_allclose(p.A, S @ C, atol=1e-15)
@@ -390,9 +385,7 @@ def test_gnss_lever_arm_geometry(psi, xa, ya, za):
 def test_gnss_lever_arm_cardinal_headings():
     p = GNSSParams(antenna_offset_m=(1.0, 0.5, -1.0))
     psi = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])
-    n, e, _ = measure_gnss(
-        p, np.zeros(4), np.zeros(4), psi, np.arange(4.0), np.random.default_rng(0)
-    )
+    n, e, _ = measure_gnss(p, np.zeros(4), np.zeros(4), psi, np.arange(4.0), np.random.default_rng(0))
     np.testing.assert_allclose(
         np.stack([n, e], -1), [[1.0, 0.5], [-0.5, 1.0], [-1.0, -0.5], [0.5, -1.0]], atol=1e-12
     )

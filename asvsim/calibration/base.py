@@ -59,8 +59,7 @@ def as_reference(reference_ned: ArrayLike) -> NDArray:
     ref = np.asarray(reference_ned, float).reshape(-1)
     if ref.shape != (3,) or not np.all(np.isfinite(ref)) or not np.any(ref):
         raise CalibrationError(
-            "reference_ned must be three finite NED components in nT, not all zero; "
-            f"got {reference_ned!r}"
+            f"reference_ned must be three finite NED components in nT, not all zero; got {reference_ned!r}"
         )
     return ref
 
@@ -178,9 +177,7 @@ class CalibratedLog:
         place, the new value appended), so a calibrated log can be calibrated again.
         """
         if len(log) != len(self.F_nT):
-            raise LogFormatError(
-                f"{log.source}: {len(log)} rows, the calibrated log has {len(self.F_nT)}"
-            )
+            raise LogFormatError(f"{log.source}: {len(log)} rows, the calibrated log has {len(self.F_nT)}")
         new = self.new_columns(log.columns["lat_deg"], log.columns["lon_deg"])
         out = {k: v for k, v in log.columns.items() if k not in new}
         out.update(new)
@@ -311,9 +308,7 @@ class Calibrator(ABC):
         """The virtual observations the residuals are measured against (per method)."""
         return data.r
 
-    def _finish(
-        self, data: FitData, diag: dict, warns: list[str], obs: Observability | None
-    ) -> None:
+    def _finish(self, data: FitData, diag: dict, warns: list[str], obs: Observability | None) -> None:
         """Common diagnostics: observability of the data, residuals, warnings."""
         names = ["mag_x", "mag_y", "mag_z"]
         if data.currents is not None:
@@ -352,21 +347,15 @@ class Calibrator(ABC):
         self.reference_ned_ = data.reference
         self.current_columns_ = list(CURRENT_COLUMNS) if self.current_coeffs_.shape[1] else []
         w = [
-            v
-            for v in (obs.eigenvectors[:3, j] for j in np.flatnonzero(obs.weak))
-            if np.linalg.norm(v) > 0.5
+            v for v in (obs.eigenvectors[:3, j] for j in np.flatnonzero(obs.weak)) if np.linalg.norm(v) > 0.5
         ]
-        self.weak_directions_body_ = (
-            np.array([v / np.linalg.norm(v) for v in w]) if w else np.zeros((0, 3))
-        )
+        self.weak_directions_body_ = np.array([v / np.linalg.norm(v) for v in w]) if w else np.zeros((0, 3))
         self.diagnostics_ = diag
 
     # -- applying ---------------------------------------------------------------------------
     def _check_fitted(self) -> None:
         if not hasattr(self, "W_"):
-            raise CalibrationError(
-                f"{type(self).__name__} is not fitted: call fit(log, reference) first"
-            )
+            raise CalibrationError(f"{type(self).__name__} is not fitted: call fit(log, reference) first")
 
     def _apply(self, m: NDArray, currents: NDArray | None) -> NDArray:
         x = m if currents is None else m - currents @ self.current_coeffs_.T

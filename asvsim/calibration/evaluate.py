@@ -136,14 +136,10 @@ def true_composite(truth_params: Mapping[str, Any]) -> tuple[NDArray, NDArray, N
     per ampere c (3xK, nT/A; 3x0 when absent)."""
     try:
         S = np.asarray(truth_params["soft_iron"], float).reshape(3, 3)
-        C = rotation_from_vector(
-            np.asarray(truth_params["misalignment_rotvec_rad"], float).reshape(3)
-        )
+        C = rotation_from_vector(np.asarray(truth_params["misalignment_rotvec_rad"], float).reshape(3))
         b = np.asarray(truth_params["hard_iron_nT"], float).reshape(3)
     except (KeyError, ValueError, TypeError) as exc:
-        raise LogFormatError(
-            f"truth magnetometer parameters: bad or missing entry ({exc})"
-        ) from None
+        raise LogFormatError(f"truth magnetometer parameters: bad or missing entry ({exc})") from None
     c = np.asarray(truth_params.get("current_coeffs_nT_per_A", np.zeros((3, 0))), float)
     c = c.reshape(3, -1) if c.size else np.zeros((3, 0))
     return S @ C, b, c

@@ -243,8 +243,7 @@ def fit_ellipsoid(points: ArrayLike) -> Ellipsoid:
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < MIN_ELLIPSOID_POINTS:
         raise CalibrationError(
-            f"ellipsoid fit needs at least {MIN_ELLIPSOID_POINTS} points (n, 3), "
-            f"got shape {p.shape}"
+            f"ellipsoid fit needs at least {MIN_ELLIPSOID_POINTS} points (n, 3), got shape {p.shape}"
         )
     mu, s = _centre_scale(p)
     x, y, z = ((p - mu) / s).T
@@ -261,9 +260,7 @@ def fit_ellipsoid(points: ArrayLike) -> Ellipsoid:
     try:
         c = -np.linalg.solve(M, v)
     except np.linalg.LinAlgError:
-        raise CalibrationError(
-            "ellipsoid fit: the quadric has no centre (motion too flat)"
-        ) from None
+        raise CalibrationError("ellipsoid fit: the quadric has no centre (motion too flat)") from None
     g = c @ M @ c - q[9]
     metric = M / g
     if not np.all(np.linalg.eigvalsh(metric) > 0):
@@ -292,9 +289,7 @@ def kabsch(source: ArrayLike, target: ArrayLike) -> tuple[NDArray, NDArray]:
     P = np.asarray(source, float)
     Q = np.asarray(target, float)
     if P.shape != Q.shape or P.ndim != 2 or P.shape[1] != 3 or len(P) < 3:
-        raise CalibrationError(
-            f"Kabsch needs two (n, 3) point sets, n >= 3; got {P.shape}, {Q.shape}"
-        )
+        raise CalibrationError(f"Kabsch needs two (n, 3) point sets, n >= 3; got {P.shape}, {Q.shape}")
     pm, qm = P.mean(axis=0), Q.mean(axis=0)
     H = (P - pm).T @ (Q - qm)
     U, _, Vt = np.linalg.svd(H)

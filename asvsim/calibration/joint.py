@@ -92,9 +92,7 @@ def _predict_mean(gridder: Any, xy: NDArray) -> NDArray:
         out = out[0]
     out = np.asarray(out, float).reshape(-1)
     if out.shape != (len(xy),) or not np.all(np.isfinite(out)):
-        raise CalibrationError(
-            "joint: the gridder returned a prediction of the wrong shape or NaNs"
-        )
+        raise CalibrationError("joint: the gridder returned a prediction of the wrong shape or NaNs")
     return out
 
 

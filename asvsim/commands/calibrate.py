@@ -43,9 +43,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         metavar="X,Y,Z",
         help="reference field (north,east,down nT); overrides --date/--model",
     )
-    p.add_argument(
-        "--truth", metavar="TRUTH.csv", help="truth of a simulated run: writes metrics.json"
-    )
+    p.add_argument("--truth", metavar="TRUTH.csv", help="truth of a simulated run: writes metrics.json")
     return p
 
 
@@ -56,9 +54,7 @@ def parse_reference(text: str) -> np.ndarray:
     except ValueError:
         v = np.array([])
     if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v):
-        raise CalibrationError(
-            f"--reference-ned: expected three finite numbers X,Y,Z in nT, got {text!r}"
-        )
+        raise CalibrationError(f"--reference-ned: expected three finite numbers X,Y,Z in nT, got {text!r}")
     return v
 
 
@@ -73,16 +69,10 @@ def model_reference(log: Any, date_text: str | None, model: str) -> tuple[np.nda
     try:
         from asvsim.field import reference_field
     except ImportError as exc:
-        raise FieldModelError(
-            f"reference-field models unavailable ({exc}); pass --reference-ned"
-        ) from None
+        raise FieldModelError(f"reference-field models unavailable ({exc}); pass --reference-ned") from None
     c = log.columns
     lat, lon = float(np.mean(c["lat_deg"])), float(np.mean(c["lon_deg"]))
-    alt = (
-        -float(np.mean(c["depth_m"]))
-        if "depth_m" in c and np.all(np.isfinite(c["depth_m"]))
-        else 0.0
-    )
+    alt = -float(np.mean(c["depth_m"])) if "depth_m" in c and np.all(np.isfinite(c["depth_m"])) else 0.0
     ref = np.asarray(reference_field(lat, lon, alt, date, model), float).reshape(3)
     return ref, {
         "source": model,

@@ -32,9 +32,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         metavar="NAME",
         help=f"one of {', '.join(MODELS)} (default WMM2025)",
     )
-    p.add_argument(
-        "--allow-extrapolation", action="store_true", help="evaluate outside the model's validity"
-    )
+    p.add_argument("--allow-extrapolation", action="store_true", help="evaluate outside the model's validity")
     return p
 
 

@@ -80,10 +80,7 @@ def get_vector(
     v = cfg[key]
     ok = isinstance(v, (list, tuple, np.ndarray)) and len(v) == n
     if ok:
-        ok = all(
-            not isinstance(x, bool) and isinstance(x, (int, float, np.integer, np.floating))
-            for x in v
-        )
+        ok = all(not isinstance(x, bool) and isinstance(x, (int, float, np.integer, np.floating)) for x in v)
     if not ok:
         raise ScenarioError(f"{where}.{key} must be a list of {n} numbers, got {v!r}")
     a = np.asarray(v, float)

@@ -84,9 +84,7 @@ class Diurnal:
     ) -> None:
         d = np.asarray(direction_ned, float).reshape(-1)
         if d.shape != (3,) or not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
-            raise FieldModelError(
-                f"Diurnal direction_ned must be a non-zero 3-vector, got {direction_ned!r}"
-            )
+            raise FieldModelError(f"Diurnal direction_ned must be a non-zero 3-vector, got {direction_ned!r}")
         for name, v in (("amplitude_nT", amplitude_nT), ("pulsation_rms_nT", pulsation_rms_nT)):
             if not (math.isfinite(float(v)) and float(v) >= 0.0):
                 raise FieldModelError(f"Diurnal {name} = {v!r} must be >= 0")
@@ -131,9 +129,7 @@ class Diurnal:
         t = np.atleast_1d(t).reshape(-1)
         if not np.all(np.isfinite(t)):
             raise FieldModelError("Diurnal time_s must be finite")
-        smooth = self.amplitude_nT * np.cos(
-            2.0 * math.pi * t / self.period_s + math.radians(self.phase_deg)
-        )
+        smooth = self.amplitude_nT * np.cos(2.0 * math.pi * t / self.period_s + math.radians(self.phase_deg))
         out = smooth[:, None] * self.direction_ned
         if self.pulsation_rms_nT > 0.0:
             out += np.cos(np.outer(t, self._omega) + self._phi) @ self._pulse
@@ -169,9 +165,7 @@ class Diurnal:
         }
         if core_ned is not None:
             b = d + np.asarray(core_ned, float).reshape(1, 3)
-            out.update(
-                mag_n_nT=b[:, 0], mag_e_nT=b[:, 1], mag_d_nT=b[:, 2], F_nT=np.linalg.norm(b, axis=1)
-            )
+            out.update(mag_n_nT=b[:, 0], mag_e_nT=b[:, 1], mag_d_nT=b[:, 2], F_nT=np.linalg.norm(b, axis=1))
         return out
 
     def to_dict(self) -> dict[str, Any]:

@@ -135,9 +135,7 @@ def _get_model(model: str) -> _Model:
     try:
         return _REGISTRY[str(model)]
     except KeyError:
-        raise FieldModelError(
-            f"unknown field model {model!r}; allowed: {', '.join(MODELS)}"
-        ) from None
+        raise FieldModelError(f"unknown field model {model!r}; allowed: {', '.join(MODELS)}") from None
 
 
 def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:

@@ -96,9 +96,7 @@ class Source(ABC):
 
 
 # --------------------------------------------------------------------------- dipole
-def dipole_field(
-    positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike
-) -> NDArray[np.float64]:
+def dipole_field(positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike) -> NDArray[np.float64]:
     """Summed field of point dipoles, vectorised over dipoles and points.
 
     Parameters
@@ -184,16 +182,12 @@ class Dipole(Source):
 
     @classmethod
     def from_config(cls, cfg: Mapping, where: str = "dipole") -> Dipole:
-        cfg = check_table(
-            cfg, where, ("type", "position_m", "moment_Am2"), ("position_m", "moment_Am2")
-        )
+        cfg = check_table(cfg, where, ("type", "position_m", "moment_Am2"), ("position_m", "moment_Am2"))
         _check_type(cfg, cls.kind, where)
         return cls(get_vector(cfg, "position_m", where, 3), get_vector(cfg, "moment_Am2", where, 3))
 
     def __repr__(self) -> str:
-        return (
-            f"Dipole(position_m={self.position_m.tolist()}, moment_Am2={self.moment_Am2.tolist()})"
-        )
+        return f"Dipole(position_m={self.position_m.tolist()}, moment_Am2={self.moment_Am2.tolist()})"
 
 
 def _check_type(cfg: Mapping, kind: str, where: str) -> None:
@@ -467,15 +461,11 @@ class RandomField(Source):
         for name, val, lo, open_ in checks:
             v = float(val)
             if not math.isfinite(v) or v < lo or (open_ and v == lo):
-                raise FieldModelError(
-                    f"RandomField {name} = {val!r} must be {'>' if open_ else '>='} {lo:g}"
-                )
+                raise FieldModelError(f"RandomField {name} = {val!r} must be {'>' if open_ else '>='} {lo:g}")
         if int(n_modes) < 1:
             raise FieldModelError(f"RandomField n_modes = {n_modes!r} must be >= 1")
         if min_wavelength_m is not None and not float(min_wavelength_m) > 0.0:
-            raise FieldModelError(
-                f"RandomField min_wavelength_m = {min_wavelength_m!r} must be > 0"
-            )
+            raise FieldModelError(f"RandomField min_wavelength_m = {min_wavelength_m!r} must be > 0")
         self.amplitude_nT = float(amplitude_nT)
         self.correlation_length_m = float(correlation_length_m)
         self.spectral_exponent = float(spectral_exponent)
@@ -521,9 +511,7 @@ class RandomField(Source):
         u = (np.arange(self.n_modes) + rng.random(self.n_modes)) / self.n_modes
         k = np.exp(np.interp(u, cdf, grid))
         theta = rng.uniform(0.0, 2.0 * math.pi, self.n_modes)
-        sigma = (
-            rng.standard_normal(self.n_modes) + 1j * rng.standard_normal(self.n_modes)
-        ) / math.sqrt(2.0)
+        sigma = (rng.standard_normal(self.n_modes) + 1j * rng.standard_normal(self.n_modes)) / math.sqrt(2.0)
         khat = np.stack([np.cos(theta), np.sin(theta)], -1)
         m = self.magnetization_direction_ned
         big_theta = 1j * (khat @ m[:2]) + m[2]  # m . (i k_hat, 1)
@@ -696,9 +684,7 @@ class SourceSet:
                 raise ScenarioError(f"{w} must be a table with a 'type' key")
             kind = item["type"]
             if kind not in SOURCE_TYPES:
-                raise ScenarioError(
-                    f"{w}.type = {kind!r} is unknown; allowed: {', '.join(SOURCE_TYPES)}"
-                )
+                raise ScenarioError(f"{w}.type = {kind!r} is unknown; allowed: {', '.join(SOURCE_TYPES)}")
             if kind == RandomField.kind:
                 out.append(RandomField.from_config(item, w, rng=rng))
             else:

@@ -148,9 +148,7 @@ class MagneticWorld:
             return np.zeros((t.size, 3))
         return self.diurnal.field_ned(t).reshape(-1, 3)
 
-    def field_ned(
-        self, points_m: ArrayLike, time_s: ArrayLike | None = None
-    ) -> NDArray[np.float64]:
+    def field_ned(self, points_m: ArrayLike, time_s: ArrayLike | None = None) -> NDArray[np.float64]:
         """Total true field at points and times.
 
         Parameters
@@ -220,9 +218,7 @@ class MagneticWorld:
         e = np.asarray(easting_m, float).reshape(-1)
         n = np.asarray(northing_m, float).reshape(-1)
         if e.size == 0 or n.size == 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(n))):
-            raise FieldModelError(
-                "truth grid easting_m and northing_m must be finite and non-empty"
-            )
+            raise FieldModelError("truth grid easting_m and northing_m must be finite and non-empty")
         if not math.isfinite(float(depth_m)):
             raise FieldModelError(f"truth grid depth_m must be finite, got {depth_m!r}")
         ee, nn = np.meshgrid(e, n)
@@ -245,13 +241,9 @@ class MagneticWorld:
         ds = xr.Dataset(
             {
                 "F_nT": var(el["F"], "nT", "total magnetic field intensity"),
-                "D_deg": var(
-                    np.degrees(el["D"]), "degree", "magnetic declination, east of true north"
-                ),
+                "D_deg": var(np.degrees(el["D"]), "degree", "magnetic declination, east of true north"),
                 "I_deg": var(np.degrees(el["I"]), "degree", "magnetic inclination, positive down"),
-                "anomaly_nT": var(
-                    anomaly, "nT", "total-field anomaly: F(core + anomaly) - F(core)"
-                ),
+                "anomaly_nT": var(anomaly, "nT", "total-field anomaly: F(core + anomaly) - F(core)"),
                 "mag_n_nT": var(total[:, 0], "nT", "magnetic field, north component (X)"),
                 "mag_e_nT": var(total[:, 1], "nT", "magnetic field, east component (Y)"),
                 "mag_d_nT": var(total[:, 2], "nT", "magnetic field, down component (Z)"),
@@ -319,9 +311,7 @@ class MagneticWorld:
             ("prisms", Prism.kind),
             ("random_field", RandomField.kind),
         ):
-            chosen = [
-                {k: v for k, v in it.items() if k != "type"} for it in items if it["type"] == kind
-            ]
+            chosen = [{k: v for k, v in it.items() if k != "type"} for it in items if it["type"] == kind]
             if chosen:
                 cfg[key] = chosen
         if self.diurnal is not None:
@@ -372,14 +362,10 @@ class MagneticWorld:
         cfg = check_table(cfg, where, WORLD_KEYS, ("date",))
         model = cfg.get("model", "WMM2025")
         if model not in MODELS:
-            raise ScenarioError(
-                f"{where}.model = {model!r} is unknown; allowed: {', '.join(MODELS)}"
-            )
+            raise ScenarioError(f"{where}.model = {model!r} is unknown; allowed: {', '.join(MODELS)}")
         extrap = cfg.get("allow_extrapolation", False)
         if not isinstance(extrap, bool):
-            raise ScenarioError(
-                f"{where}.allow_extrapolation must be true or false, got {extrap!r}"
-            )
+            raise ScenarioError(f"{where}.allow_extrapolation must be true or false, got {extrap!r}")
         try:
             year = check_date(model, cfg["date"], extrap)
         except FieldModelError as exc:
@@ -399,9 +385,7 @@ class MagneticWorld:
             tables = rf if isinstance(rf, (list, tuple)) else [rf]
             for i, item in enumerate(tables):
                 w = f"{where}.random_field" + (f"[{i}]" if isinstance(rf, (list, tuple)) else "")
-                sources.append(
-                    RandomField.from_config(item, w, rng=rng, default_direction_deg=induced)
-                )
+                sources.append(RandomField.from_config(item, w, rng=rng, default_direction_deg=induced))
             world.sources = SourceSet(sources)
         if cfg.get("diurnal") is not None:
             world.diurnal = Diurnal.from_config(cfg["diurnal"], f"{where}.diurnal", rng=rng)

@@ -1,29 +1,43 @@
 """Gaussian-process gridding of scattered track samples, exact and tiled.
 
 Model: ``y_i = mu + f(x_i) + e_i`` with a constant prior mean ``mu``, a zero-mean GP ``f``
-with the squared-exponential kernel ``k(r) = s^2 exp(-r^2 / (2 l^2))`` and white noise
-``e_i ~ N(0, sigma_n^2)``. ``s``, ``l`` and ``sigma_n`` maximise the log marginal likelihood
-(L-BFGS-B on log-parameters with the analytic gradient, data-driven initialisation and a
-multi-start over length scales) on a subsample of at most ``n_hyper`` samples; ``mu`` is its
-generalised-least-squares estimate, profiled out of the likelihood. A second stage then
-re-learns ``s`` and ``l`` on the cell averages described next (which cover the whole
-survey), with ``sigma_n`` kept from the first stage, where close raw pairs identify it.
+and white noise ``e_i ~ N(0, sigma_n^2)``. The kernel is a sum of C = 1 or 2
+squared-exponential components, ``k(r) = sum_k s_k^2 exp(-r^2 / (2 l_k^2))`` with
+``l_1 < l_2``: a magnetic survey site typically has a short scale (shallow sources a few
+metres below the sensor) and a long one (deep geology, tens of metres or more), which one
+stationary SE cannot represent at once: fitted to the short scale it reverts to the mean
+between survey lines. All ``s_k``, ``l_k`` and ``sigma_n`` maximise the log marginal
+likelihood (L-BFGS-B on log-parameters with the analytic gradient) on a subsample of at
+most ``n_hyper`` samples; ``mu`` is its generalised-least-squares estimate, profiled out of
+the likelihood. The one-component fit comes first (data-driven initialisation and a
+multi-start over length scales); the two-component search starts from it paired with
+candidate second length scales a factor >= 2 away, and the second component is kept only
+when it raises the log marginal likelihood by more than the BIC penalty of its two extra
+parameters, ``ln(n)`` nats. A second stage then re-learns the ``s_k`` and ``l_k`` on the
+cell averages described next (which cover the whole survey), with ``sigma_n`` kept from the
+first stage, where close raw pairs identify it.
 
 Dense along-track samples are then thinned by averaging inside square cells of side
-``thin_cell_fraction * l`` (the cell mean sits at the samples' centroid and gets the noise
-variance ``sigma_n^2 / count``, so the noise model stays honest for independent noise).
-Up to ``max_exact`` thinned samples the GP is solved exactly (Cholesky). Beyond that the
-area is cut into a regular grid of overlapping tiles, each an exact GP with the shared
-hyperparameters on the samples of its support plus a margin of ``margin_length_scales * l``,
-capped at ``tile_max_samples`` (beyond it the samples farthest from the tile's support are
-dropped, which shrinks its margin; counted in ``n_capped_tiles_``).
-The tile's predictive std is computed from its samples within ``std_margin_length_scales * l``
-(1.5) of the support only: conditioning on fewer samples can only raise the posterior
-variance, so this is a conservative bound, and it halves the cost of the variance.
+``thin_cell_fraction * l_1`` (the shortest scale; the cell mean sits at the samples'
+centroid and gets the noise variance ``sigma_n^2 / count``, so the noise model stays honest
+for independent noise). Up to ``max_exact`` thinned samples the GP is solved exactly
+(Cholesky). Beyond that the area is cut into a regular grid of overlapping tiles, each an
+exact GP with the shared hyperparameters on the samples of its support plus a margin of
+``margin_length_scales * l_1``; with two components the samples out to
+``margin_length_scales * l_2`` are added as count-weighted averages over coarse cells of
+side ``coarse_cell_fraction * l_2`` (they inform the tile through the smooth long
+component only). A tile is capped at ``tile_max_samples`` (beyond it the fine samples
+farthest from the tile's support are dropped, which shrinks its margin; counted in
+``n_capped_tiles_``).
+The tile's predictive std is computed from its fine samples within
+``std_margin_length_scales * l_1`` (1.5) of the support (and its coarse averages) only:
+conditioning on fewer samples can only raise the posterior variance, so this is a
+conservative bound, and it halves the cost of the variance.
 Tile predictions are blended with a smooth (C-infinity) partition of unity over bands of
-half width ``blend_length_scales * l`` (1.0); the predictive variance is the mixture variance
-``sum_t w_t (sigma_t^2 + (mu_t - mu)^2)``, an upper bound on the variance of the blended
-mean when tile errors are correlated.
+half width ``blend_length_scales * l_1`` (1.0); the predictive variance is the mixture
+variance ``sum_t w_t (sigma_t^2 + (mu_t - mu)^2)``, an upper bound on the variance of the
+blended mean when tile errors are correlated. Query points farther than
+``far_length_scales * l_C`` from every sample get the prior.
 
 Predictive standard deviations are those of the noise-free field ``mu + f`` (not of a new
 noisy sample) and include the uncertainty of the estimated mean ``mu`` (universal kriging
@@ -67,6 +81,10 @@ JITTER = 1e-10
 KERNEL_FLOOR = 1e-150
 #: Iterations of one gradient search.
 MAX_ITER = 60
+#: Two components must differ in length scale by at least this factor.
+MIN_SCALE_RATIO = 2.0
+#: Smallest share of the signal variance a kept second component may have.
+MIN_COMPONENT_FRACTION = 1e-3
 
 
 def blas_threads(n: int | None) -> contextlib.AbstractContextManager:
@@ -145,6 +163,15 @@ def _se(sqdist: NDArray, s2: float, ell: float) -> NDArray:
     return k
 
 
+def _kernel(sqdist: NDArray, s2s: tuple[float, ...], ells: tuple[float, ...]) -> NDArray:
+    """Sum of squared-exponential components ``sum_k s2s[k] exp(-d^2 / (2 ells[k]^2))``
+    (exactly :func:`_se` for one component)."""
+    k = _se(sqdist, s2s[0], ells[0])
+    for s2, ell in zip(s2s[1:], ells[1:], strict=True):
+        k += _se(sqdist, s2, ell)
+    return k
+
+
 def _neg_log_ml(
     theta: NDArray,
     free: NDArray,
@@ -156,17 +183,24 @@ def _neg_log_ml(
 ) -> tuple[float, NDArray] | float:
     """Negative log marginal likelihood with the constant mean profiled out (GLS).
 
-    theta holds the free entries of (log s^2, log l, log sigma_n^2); standardised units.
-    ``noise_w`` scales the noise variance per sample (1 / count for cell averages).
+    The full parameter vector is ``(log s_1^2, log l_1, ..., log s_C^2, log l_C,
+    log sigma_n^2)`` for C squared-exponential components (standardised units); theta holds
+    its free entries. ``noise_w`` scales the noise variance per sample (1 / count for cell
+    averages).
     """
     w = np.ones(y.size) if noise_w is None else noise_w
     p = fixed.copy()
     p[free] = theta
-    s2, ell, n2 = np.exp(p[0]), np.exp(p[1]), np.exp(p[2])
+    c = (p.size - 1) // 2
+    s2s = tuple(np.exp(p[0 : 2 * c : 2]))
+    ells = tuple(np.exp(p[1 : 2 * c : 2]))
+    n2 = np.exp(p[-1])
+    s2_tot = float(sum(s2s))
     n = y.size
-    Kf = _se(D2, s2, ell)
+    parts = [_se(D2, s2, ell) for s2, ell in zip(s2s, ells, strict=True)]
+    Kf = parts[0] if c == 1 else sum(parts[1:], parts[0].copy())
     K = Kf.copy()
-    K.flat[:: n + 1] += n2 * w + JITTER * s2
+    K.flat[:: n + 1] += n2 * w + JITTER * s2_tot
     try:
         L = cholesky(K, lower=True, check_finite=False)
     except np.linalg.LinAlgError:
@@ -185,18 +219,17 @@ def _neg_log_ml(
     # only the lower triangle of Kinv is filled: sum symmetric products as 2*lower - diag
     low = np.tril(Kinv)
     diag_inv = np.diag(low).copy()
+
     # tr(W A) for symmetric A with W = alpha alpha^T - Kinv
     #   = alpha^T A alpha - (2 sum(low * A) - sum(diag(Kinv) * diag(A)))
-    A1 = Kf
-    A2 = Kf * D2
-    g = np.array(
-        [
-            alpha @ (A1 @ alpha) - (2.0 * np.einsum("ij,ij->", low, A1) - diag_inv @ np.diag(A1)),
-            (alpha @ (A2 @ alpha) - (2.0 * np.einsum("ij,ij->", low, A2) - diag_inv @ np.diag(A2))) / ell**2,
-            n2 * ((alpha * alpha) @ w - diag_inv @ w),
-        ]
-    )
-    g *= -0.5
+    def tr_w(A: NDArray) -> float:
+        return alpha @ (A @ alpha) - (2.0 * np.einsum("ij,ij->", low, A) - diag_inv @ np.diag(A))
+
+    g = []
+    for A1, ell in zip(parts, ells, strict=True):
+        g += [tr_w(A1), tr_w(A1 * D2) / ell**2]
+    g.append(n2 * ((alpha * alpha) @ w - diag_inv @ w))
+    g = -0.5 * np.array(g)
     return float(nll), g[free]
 
 
@@ -214,10 +247,11 @@ class _ExactGP:
     X: NDArray
     r: NDArray
     noise_var: NDArray
-    s2: float
-    ell: float
+    s2s: tuple[float, ...]
+    ells: tuple[float, ...]
     far: float
     mu_var: float = 0.0
+    n_coarse: int = 0
     estimate_shift: bool = False
     delta: float = 0.0
     alpha: NDArray = field(default=None, repr=False)
@@ -225,8 +259,13 @@ class _ExactGP:
     L: NDArray | None = field(default=None, repr=False)
     tree: cKDTree | None = field(default=None, repr=False)
 
+    @property
+    def s2(self) -> float:
+        """Prior variance of the field (sum of the components' variances)."""
+        return float(sum(self.s2s))
+
     def factor(self) -> NDArray:
-        K = _se(cdist(self.X, self.X, "sqeuclidean"), self.s2, self.ell)
+        K = _kernel(cdist(self.X, self.X, "sqeuclidean"), self.s2s, self.ells)
         K[np.diag_indices_from(K)] += self.noise_var + JITTER * self.s2
         try:
             return cholesky(K, lower=True, check_finite=False)
@@ -264,7 +303,7 @@ class _ExactGP:
         step = max(256, int(CHUNK_ELEMENTS // max(n, 1)))
         for a in range(0, near.size, step):
             idx = near[a : a + step]
-            Ks = _se(cdist(Xq[idx], self.X, "sqeuclidean"), self.s2, self.ell)
+            Ks = _kernel(cdist(Xq[idx], self.X, "sqeuclidean"), self.s2s, self.ells)
             mean[idx] += Ks @ self.alpha
             if return_std:
                 V = solve_triangular(L, Ks.T, lower=True, check_finite=False)
@@ -297,9 +336,22 @@ class GPGridder:
 
     Parameters
     ----------
-    length_scale_m, signal_std_nT, noise_std_nT : float or None
-        Fix a hyperparameter (units of the values for the two std's, nT for F maps, degrees
-        for D/I maps); None learns it. When all three are given no optimisation runs.
+    length_scale_m, signal_std_nT : float, sequence of floats, or None
+        Fix the length scale(s) (metres) or signal std(s) (units of the values: nT for F
+        maps, degrees for D/I maps); None learns them. A scalar fixes a one-component model
+        (whatever ``components`` says); a sequence of two, sorted by length scale, fixes
+        the two components.
+    noise_std_nT : float or None
+        Fix the white-noise std (units of the values); None learns it. When all are given
+        no optimisation runs.
+    components : {1, 2}
+        Squared-exponential components of the kernel. 1 is the single-scale model. 2
+        (default) adds a second component with a longer length scale; it is kept only when
+        it raises the log marginal likelihood of the hyperparameter subsample by more than
+        the BIC penalty of its two extra parameters, ``ln(n_hyper_used)`` nats (and when
+        ``select_components``), else the fit is the one-component one.
+    select_components : bool
+        Apply that test; False always keeps two learned components.
     optimize : bool
         Learn the free hyperparameters by maximum marginal likelihood; if False the free
         ones keep their data-driven initial values.
@@ -325,26 +377,51 @@ class GPGridder:
     tile_max_samples : int
         Cap on the samples of one tile's exact solve.
     blend_length_scales, margin_length_scales : float
-        Blend half width and training margin of the tiles, in length scales.
+        Blend half width and fine training margin of the tiles, in units of the shortest
+        length scale ``l_1``; with two components the coarse margin reaches
+        ``margin_length_scales * l_2``.
     std_margin_length_scales : float
-        Tiles only: the predictive std uses the tile's samples within this many length
-        scales of its support (a conservative bound, see ``_std_gp``); the mean uses all.
+        Tiles only: the predictive std uses the tile's fine samples within this many
+        ``l_1`` of its support (a conservative bound, see ``_std_gp``); the mean uses all.
     far_length_scales : float
-        Query points farther than this many length scales from every sample get the prior
-        (mean ``mu``, std ``s``) without a solve (kernel below 1e-7 there).
+        Query points farther than this many longest length scales from every sample get
+        the prior (mean ``mu``, std ``sqrt(sum s_k^2)``) without a solve.
+    coarse_cell_fraction : float
+        Two components, tiles only: cell side of the coarse margin averages, as a fraction
+        of ``l_2``.
     blas_threads : int or None
         BLAS threads during fit and predict (see :func:`blas_threads`); None leaves the
         library default.
     rng : numpy.random.Generator, int or None
         Randomness of the subsamples; None is a fixed seed (0), for reproducible maps.
+
+    Attributes
+    ----------
+    n_components_ : int
+        Components of the fitted kernel (1 or 2).
+    length_scales_m_, signal_stds_nT_ : list of float
+        Each component's length scale (metres) and signal std (units of the values),
+        sorted by length scale.
+    length_scale_m_ : float
+        The dominant component's length scale (the one with the larger signal variance).
+    signal_std_nT_ : float
+        The combined prior std of the field, ``sqrt(sum s_k^2)``.
+    noise_std_nT_, mean_ : float
+        White-noise std and the GLS prior mean (units of the values).
+    log_marginal_likelihood_, log_marginal_likelihood_refined_ : float
+        Of the hyperparameter subsample and of the refinement's cell averages.
+    scheme_, n_train_, n_tiles_, n_capped_tiles_, thin_cell_m_, fit_time_s_
+        Solve scheme, thinned sample count, tiles, capped tiles, thinning cell (m), time.
     """
 
     def __init__(
         self,
-        length_scale_m: float | None = None,
-        signal_std_nT: float | None = None,
+        length_scale_m: float | tuple[float, float] | None = None,
+        signal_std_nT: float | tuple[float, float] | None = None,
         noise_std_nT: float | None = None,
         *,
+        components: int = 2,
+        select_components: bool = True,
         optimize: bool = True,
         mean: float | None = None,
         n_hyper: int = 1000,
@@ -358,12 +435,15 @@ class GPGridder:
         margin_length_scales: float = 2.5,
         std_margin_length_scales: float = 1.5,
         far_length_scales: float = 6.0,
+        coarse_cell_fraction: float = 0.2,
         blas_threads: int | None = 1,
         rng: np.random.Generator | int | None = None,
     ) -> None:
         self.length_scale_m = length_scale_m
         self.signal_std_nT = signal_std_nT
         self.noise_std_nT = noise_std_nT
+        self.components = components
+        self.select_components = select_components
         self.optimize = optimize
         self.mean = mean
         self.n_hyper = n_hyper
@@ -377,6 +457,7 @@ class GPGridder:
         self.margin_length_scales = margin_length_scales
         self.std_margin_length_scales = std_margin_length_scales
         self.far_length_scales = far_length_scales
+        self.coarse_cell_fraction = coarse_cell_fraction
         self.blas_threads = blas_threads
         self.rng = rng
 
@@ -384,6 +465,8 @@ class GPGridder:
         "length_scale_m",
         "signal_std_nT",
         "noise_std_nT",
+        "components",
+        "select_components",
         "optimize",
         "mean",
         "n_hyper",
@@ -397,6 +480,7 @@ class GPGridder:
         "margin_length_scales",
         "std_margin_length_scales",
         "far_length_scales",
+        "coarse_cell_fraction",
         "blas_threads",
         "rng",
     )
@@ -408,9 +492,11 @@ class GPGridder:
     def frozen(self) -> GPGridder:
         """An unfitted copy with the learned hyperparameters and mean fixed (for CV)."""
         p = self.get_params()
+        one = len(self.length_scales_m_) == 1
         p.update(
-            length_scale_m=self.length_scale_m_,
-            signal_std_nT=self.signal_std_nT_,
+            length_scale_m=self.length_scale_m_ if one else tuple(self.length_scales_m_),
+            signal_std_nT=self.signal_std_nT_ if one else tuple(self.signal_stds_nT_),
+            components=len(self.length_scales_m_),
             noise_std_nT=self.noise_std_nT_,
             mean=self.mean_,
             optimize=False,
@@ -433,8 +519,51 @@ class GPGridder:
         idx = (starts[:, None] * HYPER_CHUNK + np.arange(HYPER_CHUNK)).ravel()
         return np.sort(idx[idx < n])[: self.n_hyper]
 
+    def _fixed_components(self) -> tuple[int, NDArray | None, NDArray | None]:
+        """Number of components implied by the constructor and the fixed values (or None)."""
+        if self.components not in (1, 2):
+            raise MappingError(f"GPGridder components must be 1 or 2, got {self.components!r}")
+        given = {}
+        for name in ("length_scale_m", "signal_std_nT"):
+            v = getattr(self, name)
+            if v is not None:
+                a = np.atleast_1d(np.asarray(v, float))
+                if a.ndim != 1 or a.size not in (1, 2) or not np.all(np.isfinite(a) & (a > 0)):
+                    raise MappingError(f"GPGridder {name} must be one or two positive numbers, got {v!r}")
+                given[name] = a
+        sizes = {a.size for a in given.values()}
+        if len(sizes) > 1:
+            raise MappingError(
+                "GPGridder length_scale_m and signal_std_nT must give the same number of components"
+            )
+        c = sizes.pop() if sizes else int(self.components)
+        if c == 2 and "length_scale_m" in given:
+            given["length_scale_m"] = np.sort(given["length_scale_m"])
+        return c, given.get("length_scale_m"), given.get("signal_std_nT")
+
+    def _search(self, starts: list, free: NDArray, bounds: list, D2: NDArray, y: NDArray, w=None) -> NDArray:
+        """L-BFGS-B from each start; the best parameter vector."""
+        bnds = [b for b, f in zip(bounds, free, strict=True) if f]
+        best, best_val = starts[0].copy(), np.inf
+        for p0 in starts:
+            res = minimize(
+                _neg_log_ml,
+                p0[free],
+                args=(free, p0, D2, y, True, w),
+                jac=True,
+                method="L-BFGS-B",
+                bounds=bnds,
+                options={"maxiter": MAX_ITER},
+            )
+            if res.fun < best_val:
+                best_val = res.fun
+                best = p0.copy()
+                best[free] = res.x
+        return best
+
     def _learn(self, X: NDArray, y: NDArray, rng: np.random.Generator) -> None:
         n = y.size
+        n_comp, ell_fix, sig_fix = self._fixed_components()
         sub = self._hyper_subset(n, rng)
         Xs, ys = X[sub], y[sub]
         extent = float(np.hypot(*np.ptp(X, axis=0)))
@@ -447,112 +576,163 @@ class GPGridder:
         ell_lo = max(spacing, extent * 1e-3, 1e-6)
         ell_hi = max(extent, 2 * ell_lo)
         scale = self._scale
-        fixed = np.log(
-            [
-                s2_0 if self.signal_std_nT is None else (self.signal_std_nT / scale) ** 2,
-                np.sqrt(ell_lo * ell_hi) if self.length_scale_m is None else self.length_scale_m,
-                n2_0
-                if self.noise_std_nT is None
-                else max((self.noise_std_nT / scale) ** 2, NOISE_VAR_BOUNDS[0]),
-            ]
+        noise_p = (
+            np.log(n2_0)
+            if self.noise_std_nT is None
+            else np.log(max((self.noise_std_nT / scale) ** 2, NOISE_VAR_BOUNDS[0]))
         )
-        free = np.array([self.signal_std_nT is None, self.length_scale_m is None, self.noise_std_nT is None])
         D2 = cdist(Xs, Xs, "sqeuclidean")
         ys_c = ys.copy()
         self._ell_bounds = (ell_lo, 10 * ell_hi)
-        bounds_all = [
-            np.log(SIGNAL_VAR_BOUNDS),
-            np.log([ell_lo, 10 * ell_hi]),
-            np.log(NOISE_VAR_BOUNDS),
-        ]
-        best = fixed.copy()
-        if self.optimize and free.any():
-            starts = [fixed.copy()]
-            if free[1]:
-                cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
-                vals = []
-                for c in cands:
-                    p = fixed.copy()
-                    p[1] = np.log(c)
-                    vals.append(_neg_log_ml(p[free], free, p, D2, ys_c, grad=False))
-                order = np.argsort(vals)
-                chosen = [order[0]]
-                for k in order[1:]:
-                    if len(chosen) >= self.n_starts:
-                        break
-                    close = vals[k] - vals[order[0]] < SECOND_START_NATS
-                    if close and all(abs(int(k) - int(c)) >= 2 for c in chosen):
-                        chosen.append(k)
-                starts = []
-                for k in chosen:
-                    p = fixed.copy()
-                    p[1] = np.log(cands[k])
-                    starts.append(p)
-            bnds = [b for b, f in zip(bounds_all, free, strict=True) if f]
-            best_val = np.inf
-            for p0 in starts:
-                res = minimize(
-                    _neg_log_ml,
-                    p0[free],
-                    args=(free, p0, D2, ys_c, True),
-                    jac=True,
-                    method="L-BFGS-B",
-                    bounds=bnds,
-                    options={"maxiter": MAX_ITER},
-                )
-                if res.fun < best_val:
-                    best_val = res.fun
-                    best = p0.copy()
-                    best[free] = res.x
-        s2, ell, n2 = np.exp(best)
-        nll = (
-            _neg_log_ml(best[free], free, best, D2, ys_c, grad=False)
-            if free.any()
-            else _neg_log_ml(np.zeros(0), free, best, D2, ys_c, grad=False)
-        )
+        b_s, b_l, b_n = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi]), np.log(NOISE_VAR_BOUNDS)
+        free_n = self.noise_std_nT is None
+        if n_comp == 1 or ell_fix is None or sig_fix is None or not self.optimize:
+            # the one-component model (also the start of the two-component search)
+            fixed = np.array(
+                [
+                    np.log(s2_0 if sig_fix is None or n_comp == 2 else (sig_fix[0] / scale) ** 2),
+                    np.log(np.sqrt(ell_lo * ell_hi) if ell_fix is None or n_comp == 2 else ell_fix[0]),
+                    noise_p,
+                ]
+            )
+            free = np.array([sig_fix is None or n_comp == 2, ell_fix is None or n_comp == 2, free_n])
+            best = fixed.copy()
+            if self.optimize and free.any():
+                starts = [fixed.copy()]
+                if free[1]:
+                    cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
+                    vals = []
+                    for c in cands:
+                        p = fixed.copy()
+                        p[1] = np.log(c)
+                        vals.append(_neg_log_ml(p[free], free, p, D2, ys_c, grad=False))
+                    order = np.argsort(vals)
+                    chosen = [order[0]]
+                    for k in order[1:]:
+                        if len(chosen) >= self.n_starts:
+                            break
+                        close = vals[k] - vals[order[0]] < SECOND_START_NATS
+                        if close and all(abs(int(k) - int(c)) >= 2 for c in chosen):
+                            chosen.append(k)
+                    starts = []
+                    for k in chosen:
+                        p = fixed.copy()
+                        p[1] = np.log(cands[k])
+                        starts.append(p)
+                best = self._search(starts, free, [b_s, b_l, b_n], D2, ys_c)
+        if n_comp == 2:
+            best1 = best if (ell_fix is None or sig_fix is None or not self.optimize) else None
+            best = self._learn_two(best1, ell_fix, sig_fix, noise_p, s2_0, (ell_lo, ell_hi), D2, ys_c)
+            if best1 is not None and best.size == 3:
+                n_comp = 1
+        free = np.zeros(best.size, bool)
+        nll = _neg_log_ml(np.zeros(0), free, best, D2, ys_c, grad=False)
+        self._set_params(best)
         # GLS mean on the subsample
-        K = _se(D2, s2, ell) + np.eye(ys.size) * (n2 + JITTER * s2)
+        K = _kernel(D2, self._s2s, self._ells) + np.eye(ys.size) * (self._n2 + JITTER * sum(self._s2s))
         L = cholesky(K, lower=True, check_finite=False)
         k1 = cho_solve((L, True), np.ones(ys.size), check_finite=False)
         mu = float(k1 @ ys / k1.sum())
         self._mu_var = 0.0 if self.mean is not None else float(1.0 / k1.sum())
-        self._s2, self._ell, self._n2 = float(s2), float(ell), float(n2)
-        self.length_scale_m_ = float(ell)
-        self.signal_std_nT_ = float(np.sqrt(s2) * scale)
-        self.noise_std_nT_ = float(np.sqrt(n2) * scale)
+        self.noise_std_nT_ = float(np.sqrt(self._n2) * scale)
         self.mean_ = float(mu * scale + self._offset) if self.mean is None else float(self.mean)
         self.log_marginal_likelihood_ = float(-nll - ys.size * np.log(scale))
         self.n_hyper_used_ = int(ys.size)
 
+    def _learn_two(self, best1, ell_fix, sig_fix, noise_p, s2_0, ell_range, D2, y) -> NDArray:
+        """Two-component hyperparameters: started from the one-component fit ``best1`` paired
+        with candidate second length scales (a factor >= ``MIN_SCALE_RATIO`` away), kept
+        only when they beat ``best1`` by the BIC penalty. With fixed values (``best1`` None)
+        the free ones start from data-driven defaults."""
+        scale = self._scale
+        ell_lo, ell_hi = ell_range
+        free = np.array(
+            [sig_fix is None, ell_fix is None, sig_fix is None, ell_fix is None, self.noise_std_nT is None]
+        )
+        if best1 is None or not self.optimize:
+            s2 = (sig_fix / scale) ** 2 if sig_fix is not None else np.full(2, 0.5 * s2_0)
+            ells = ell_fix if ell_fix is not None else np.array([ell_lo, np.sqrt(ell_lo * ell_hi)])
+            p = np.array([np.log(s2[0]), np.log(ells[0]), np.log(s2[1]), np.log(ells[1]), noise_p])
+            if self.optimize and free.any():
+                b_s, b_l = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi])
+                p = self._search([p], free, [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS)], D2, y)
+            return p
+        s2_1, ell_1, n2_1 = np.exp(best1)
+        cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
+        starts, vals = [], []
+        for c in cands:
+            if max(c, ell_1) < MIN_SCALE_RATIO * min(c, ell_1):
+                continue
+            la, lb = sorted((c, ell_1))
+            p = np.log([0.5 * s2_1, la, 0.5 * s2_1, lb, n2_1])
+            starts.append(p)
+            vals.append(_neg_log_ml(np.zeros(0), np.zeros(5, bool), p, D2, y, grad=False))
+        if not starts:
+            return best1
+        vals = np.asarray(vals)
+        order = [k for k in np.argsort(vals) if vals[k] - vals.min() < SECOND_START_NATS][
+            : max(1, self.n_starts)
+        ]
+        b_s, b_l = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi])
+        p2 = self._search(
+            [starts[k] for k in order], free, [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS)], D2, y
+        )
+        if p2[1] > p2[3]:
+            p2 = p2[[2, 3, 0, 1, 4]]
+        if not self.select_components:
+            return p2
+        nll1 = _neg_log_ml(np.zeros(0), np.zeros(3, bool), best1, D2, y, grad=False)
+        nll2 = _neg_log_ml(np.zeros(0), np.zeros(5, bool), p2, D2, y, grad=False)
+        distinct = p2[3] - p2[1] >= np.log(MIN_SCALE_RATIO) and min(p2[0], p2[2]) > np.log(
+            MIN_COMPONENT_FRACTION * (np.exp(p2[0]) + np.exp(p2[2]))
+        )
+        return p2 if distinct and nll1 - nll2 > np.log(y.size) else best1
+
+    def _set_params(self, p: NDArray) -> None:
+        """Store the standardised parameter vector and the learned attributes in data units."""
+        c = (p.size - 1) // 2
+        self._p = p.copy()
+        self._s2s = tuple(float(v) for v in np.exp(p[0 : 2 * c : 2]))
+        self._ells = tuple(float(v) for v in np.exp(p[1 : 2 * c : 2]))
+        self._n2 = float(np.exp(p[-1]))
+        self.length_scales_m_ = list(self._ells)
+        self.signal_stds_nT_ = [float(np.sqrt(v) * self._scale) for v in self._s2s]
+        dom = int(np.argmax(self._s2s))
+        self.length_scale_m_ = self._ells[dom]
+        self.signal_std_nT_ = float(np.sqrt(sum(self._s2s)) * self._scale)
+        self.n_components_ = c
+
     def _refine(self, Xt: NDArray, yt: NDArray, cnt: NDArray, rng: np.random.Generator) -> None:
-        """Second stage: re-learn s and l on the cell averages (which cover the whole survey)
-        with the noise fixed from the first stage and variance sigma_n^2 / count."""
+        """Second stage: re-learn the signal variances and length scales on the cell averages
+        (which cover the whole survey) with the noise fixed from the first stage and
+        variance sigma_n^2 / count."""
         idx = np.arange(yt.size)
         if idx.size > self.n_hyper:
             idx = np.sort(rng.choice(idx, size=self.n_hyper, replace=False))
         X, y, w = Xt[idx], yt[idx], 1.0 / cnt[idx]
         D2 = cdist(X, X, "sqeuclidean")
-        p0 = np.log([self._s2, self._ell, self._n2])
-        free = np.array([self.signal_std_nT is None, self.length_scale_m is None, False])
-        b = [np.log(SIGNAL_VAR_BOUNDS), (np.log(self._ell_bounds[0]), np.log(self._ell_bounds[1]))]
+        p0 = self._p.copy()
+        c = (p0.size - 1) // 2
+        _n, ell_fix, sig_fix = self._fixed_components()
+        free = np.array([sig_fix is None, ell_fix is None] * c + [False])
+        b = [np.log(SIGNAL_VAR_BOUNDS), (np.log(self._ell_bounds[0]), np.log(self._ell_bounds[1]))] * c
         res = minimize(
             _neg_log_ml,
             p0[free],
             args=(free, p0, D2, y, True, w),
             jac=True,
             method="L-BFGS-B",
-            bounds=[bb for bb, f in zip(b, free[:2], strict=True) if f],
+            bounds=[bb for bb, f in zip(b, free[:-1], strict=True) if f],
             options={"maxiter": MAX_ITER},
         )
         p = p0.copy()
         p[free] = res.x
-        s2, ell = np.exp(p[0]), np.exp(p[1])
-        K = _se(D2, s2, ell)
-        K.flat[:: y.size + 1] += self._n2 * w + JITTER * s2
+        if c == 2 and p[1] > p[3]:
+            p = p[[2, 3, 0, 1, 4]]
+        self._set_params(p)
+        K = _kernel(D2, self._s2s, self._ells)
+        K.flat[:: y.size + 1] += self._n2 * w + JITTER * sum(self._s2s)
         k1 = cho_solve((cholesky(K, lower=True, check_finite=False), True), np.ones(y.size))
-        self._s2, self._ell = float(s2), float(ell)
-        self.length_scale_m_ = float(ell)
-        self.signal_std_nT_ = float(np.sqrt(s2) * self._scale)
         if self.mean is None:
             self.mean_ = float(k1 @ y / k1.sum() * self._scale + self._offset)
             self._mu_var = float(1.0 / k1.sum())
@@ -588,16 +768,17 @@ class GPGridder:
         y = (v - self._offset) / self._scale
         self._learn(X, y, rng)
         mu_s = (self.mean_ - self._offset) / self._scale
-        cell = max((self.thin_cell_fraction or 0.0) * self._ell, self.min_thin_cell_m or 0.0)
+        cell = max((self.thin_cell_fraction or 0.0) * min(self._ells), self.min_thin_cell_m or 0.0)
         Xt, yt, cnt = thin_by_cells(X, y, cell)
         if self.optimize and cnt.max() > 1 and (self.signal_std_nT is None or self.length_scale_m is None):
+            # (the thinning cell stays the one of the first stage's shortest scale)
             self._refine(Xt, yt, cnt, rng)
             mu_s = (self.mean_ - self._offset) / self._scale
         self.thin_cell_m_ = float(cell)
         self.n_samples_ = int(v.size)
         self.n_train_ = int(yt.size)
         noise = self._n2 / cnt
-        far = self.far_length_scales * self._ell
+        far = self.far_length_scales * max(self._ells)
         if self.scheme not in ("auto", "exact", "tiles"):
             raise MappingError(f"GPGridder scheme must be auto, exact or tiles, got {self.scheme!r}")
         layout = None
@@ -621,8 +802,8 @@ class GPGridder:
                 Xt,
                 yt - mu_s,
                 noise,
-                self._s2,
-                self._ell,
+                self._s2s,
+                self._ells,
                 far,
                 mu_var=self._mu_var,
                 estimate_shift=self.mean is None,
@@ -642,7 +823,7 @@ class GPGridder:
     def _tile_layout(self, X: NDArray) -> tuple:
         lo, hi = X.min(0), X.max(0)
         span = np.maximum(hi - lo, 1e-3 * max(float(np.ptp(X, axis=0).max()), 1e-6))
-        margin = self.margin_length_scales * self._ell
+        margin = self.margin_length_scales * min(self._ells)
         cap = int(self.tile_max_samples)
         n_tiles = max(1.0, X.shape[0] / (0.5 * cap))
         for _ in range(40):
@@ -650,7 +831,7 @@ class GPGridder:
             ny = max(1, int(np.ceil(n_tiles / nx)))
             nt = np.array([nx, ny])
             T = span / nt
-            h = np.minimum(self.blend_length_scales * self._ell, 0.45 * T)
+            h = np.minimum(self.blend_length_scales * min(self._ells), 0.45 * T)
             bounds = [lo[a] + T[a] * np.arange(1, nt[a]) for a in range(2)]
             tiles = self._tile_sets(X, bounds, nt, h, margin)
             counts = [t.size for t in tiles]
@@ -665,27 +846,76 @@ class GPGridder:
         cap = int(self.tile_max_samples)
         gps, n_capped = [], 0
         for k, idx in enumerate(tiles):
-            if idx.size > cap:
+            j, i = divmod(k, int(nt[0]))
+            Xc, rc, nc = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+            if len(self._ells) > 1:
+                Xc, rc, nc = self._coarse_ring(X, r, noise, idx, bounds, i, j, h, cap)
+            if idx.size + rc.size > cap:
                 # keep the samples nearest the tile's support (the far margin goes first)
-                j, i = divmod(k, int(nt[0]))
-                xlo, xhi = self._support(bounds, 0, i, h, 0.0)
-                ylo, yhi = self._support(bounds, 1, j, h, 0.0)
-                P = X[idx]
-                dx = np.maximum(np.maximum(xlo - P[:, 0], P[:, 0] - xhi), 0.0)
-                dy = np.maximum(np.maximum(ylo - P[:, 1], P[:, 1] - yhi), 0.0)
-                d = np.hypot(dx, dy) + 1e-9 * rng.random(idx.size)
-                idx = np.sort(idx[np.argsort(d)[:cap]])
+                idx = idx[self._nearest_support(X[idx], bounds, i, j, h, cap - rc.size, rng)]
                 n_capped += 1
             gps.append(
-                _ExactGP(X[idx], r[idx], noise[idx], self._s2, self._ell, far, mu_var=self._mu_var).fit(
-                    keep_factor=False
-                )
+                _ExactGP(
+                    np.vstack([X[idx], Xc]),
+                    np.concatenate([r[idx], rc]),
+                    np.concatenate([noise[idx], nc]),
+                    self._s2s,
+                    self._ells,
+                    far,
+                    mu_var=self._mu_var,
+                    n_coarse=rc.size,
+                ).fit(keep_factor=False)
             )
         self._gps = gps
         self._layout = (bounds, nt, h)
         self.n_tiles_ = int(nt.prod())
         self.n_capped_tiles_ = n_capped
         self.tile_size_m_ = (float(T[0]), float(T[1]))
+
+    def _nearest_support(self, P: NDArray, bounds, i: int, j: int, h, n_keep: int, rng) -> NDArray:
+        """Sorted indices of the ``n_keep`` points of P nearest the support of tile (i, j)."""
+        xlo, xhi = self._support(bounds, 0, i, h, 0.0)
+        ylo, yhi = self._support(bounds, 1, j, h, 0.0)
+        dx = np.maximum(np.maximum(xlo - P[:, 0], P[:, 0] - xhi), 0.0)
+        dy = np.maximum(np.maximum(ylo - P[:, 1], P[:, 1] - yhi), 0.0)
+        d = np.hypot(dx, dy) + 1e-9 * rng.random(len(P))
+        return np.sort(np.argsort(d)[: max(int(n_keep), 0)])
+
+    def _coarse_ring(self, X, r, noise, idx, bounds, i, j, h, cap) -> tuple[NDArray, NDArray, NDArray]:
+        """Samples of the long-scale margin of tile (i, j), averaged into coarse cells.
+
+        The samples within ``margin_length_scales * l2`` of the tile's support but outside
+        its fine set ``idx`` inform it only through the long component, which is smooth at
+        the scale of a cell of side ``coarse_cell_fraction * l2``: their count-weighted
+        averages (noise variance ``1 / sum(1 / noise_i)``) stand in for them. As point
+        observations they keep the full short-component variance, which overstates the
+        uncertainty of an average, so the approximation errs on the cautious side. The cell
+        grows until at most half of ``cap`` averages remain.
+        """
+        pad = self.margin_length_scales * max(self._ells)
+        xlo, xhi = self._support(bounds, 0, i, h, pad)
+        ylo, yhi = self._support(bounds, 1, j, h, pad)
+        m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
+        m[idx] = False
+        if not m.any():
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+        P, v, wgt = X[m], r[m], 1.0 / noise[m]
+        cell = max((self.coarse_cell_fraction or 0.0) * max(self._ells), self.thin_cell_m_)
+        lo = X.min(0)
+        for _ in range(40):
+            key = np.floor((P - lo) / cell).astype(np.int64)
+            _u, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+            if cnt.size <= 0.5 * cap:
+                break
+            cell *= 1.25
+        inv = inv.ravel()
+        k = cnt.size
+        sw = np.bincount(inv, wgt, k)
+        xc = (
+            np.column_stack([np.bincount(inv, wgt * P[:, 0], k), np.bincount(inv, wgt * P[:, 1], k)])
+            / sw[:, None]
+        )
+        return xc, np.bincount(inv, wgt * v, k) / sw, 1.0 / sw
 
     @staticmethod
     def _support(bounds, a: int, i: int, h: float, pad: float) -> tuple[float, float]:
@@ -742,14 +972,16 @@ class GPGridder:
         """The tile's GP on its samples within ``std_margin_length_scales`` of the support:
         conditioning on fewer samples never lowers the posterior variance, so the std
         from it is conservative, and it is much cheaper than the full tile's."""
-        pad = self.std_margin_length_scales * self._ell
-        if pad >= self.margin_length_scales * self._ell or gp.X.shape[0] == 0:
-            return _ExactGP(gp.X, gp.r, gp.noise_var, gp.s2, gp.ell, gp.far, mu_var=gp.mu_var).fit(True)
+        pad = self.std_margin_length_scales * min(self._ells)
+        if pad >= self.margin_length_scales * min(self._ells) or gp.X.shape[0] == 0:
+            return _ExactGP(gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, mu_var=gp.mu_var).fit(True)
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
         X = gp.X
         m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
-        return _ExactGP(X[m], gp.r[m], gp.noise_var[m], gp.s2, gp.ell, gp.far, mu_var=gp.mu_var).fit(True)
+        if gp.n_coarse:
+            m[-gp.n_coarse :] = True  # the long-scale averages stay
+        return _ExactGP(X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, mu_var=gp.mu_var).fit(True)
 
     def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
         bounds, nt, h = self._layout
@@ -788,6 +1020,9 @@ class GPGridder:
         keys = (
             "length_scale_m_",
             "signal_std_nT_",
+            "n_components_",
+            "length_scales_m_",
+            "signal_stds_nT_",
             "noise_std_nT_",
             "mean_",
             "log_marginal_likelihood_",

@@ -108,9 +108,7 @@ def crossover_leveling(
             y = np.append(y, 0.0)
         offsets = np.linalg.lstsq(A, y, rcond=None)[0]
     before = np.concatenate([d for _, _, d in all_d]) if all_d else np.zeros(0)
-    after = (
-        np.concatenate([d - (offsets[a] - offsets[b]) for a, b, d in all_d]) if all_d else np.zeros(0)
-    )
+    after = np.concatenate([d - (offsets[a] - offsets[b]) for a, b, d in all_d]) if all_d else np.zeros(0)
     rms = lambda x: float(np.sqrt(np.mean(x**2))) if x.size else float("nan")  # noqa: E731
     return Leveling(offsets, pairs, rms(before), rms(after))
 

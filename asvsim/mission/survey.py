@@ -147,7 +147,9 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int, navigation=N
         ge = ee + np.sin(epsi) * lever[0] + np.cos(epsi) * lever[1]
         valid = np.ones_like(t, bool)
     if not np.any(valid):
-        raise ScenarioError(f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s")
+        raise ScenarioError(
+            f"{where}: [sensors.gnss] every GNSS sample dropped out; lower dropout_rate_per_s"
+        )
     gn = np.interp(t, t[valid], gn[valid])
     ge = np.interp(t, t[valid], ge[valid])
     lat, lon = scenario.frame.to_geodetic(gn, ge)

@@ -232,9 +232,7 @@ class NavigationEKF:
         if not (np.isfinite(dt_s) and dt_s > 0.0):
             raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
         if integrator not in INTEGRATORS:
-            raise ValueError(
-                f"integrator {integrator!r} unknown; choose one of {list(INTEGRATORS)}"
-            )
+            raise ValueError(f"integrator {integrator!r} unknown; choose one of {list(INTEGRATORS)}")
         self._accel_fn = accel_fn
         self._jac_fn = jac_fn
         self._step = INTEGRATORS[integrator]
@@ -265,9 +263,7 @@ class NavigationEKF:
         for H in self._H_joint.values():
             H[0, IDX_N] = H[1, IDX_E] = H[2, IDX_PSI] = 1.0
         self._H_joint[4][3, IDX_R] = 1.0
-        r_all = np.concatenate(
-            [g**2, [float(heading_std_rad) ** 2, float(yaw_rate_std_radps) ** 2]]
-        )
+        r_all = np.concatenate([g**2, [float(heading_std_rad) ** 2, float(yaw_rate_std_radps) ** 2]])
         self._R_joint = {3: np.diag(r_all[:3]), 4: np.diag(r_all)}
         self._A = np.zeros((N_STATE, N_STATE))  # continuous Jacobian buffer
         self._A[IDX_PSI, IDX_R] = 1.0
@@ -421,11 +417,7 @@ class NavigationEKF:
         with_r = r_meas_radps is not None and math.isfinite(r_meas_radps)
         n = 4 if with_r else 3
         H, R = self._H_joint[n], self._R_joint[n]
-        z = (
-            (north_m, east_m, psi_meas_rad, r_meas_radps)
-            if with_r
-            else (north_m, east_m, psi_meas_rad)
-        )
+        z = (north_m, east_m, psi_meas_rad, r_meas_radps) if with_r else (north_m, east_m, psi_meas_rad)
 
         def jac(x: NDArray) -> NDArray:
             H[:2] = self._gnss_H(x)

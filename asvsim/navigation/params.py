@@ -172,14 +172,10 @@ class NavigationParams:
             accel_noise_psd_m2_s3=get_array(
                 cfg, "accel_noise_psd_m2_s3", section, (2,), DEFAULT_ACCEL_PSD_M2_S3, 0.0, MAX_PSD
             ),
-            yaw_accel_noise_psd_deg2_s3=psd(
-                "yaw_accel_noise_psd_deg2_s3", DEFAULT_YAW_ACCEL_PSD_DEG2_S3
-            ),
+            yaw_accel_noise_psd_deg2_s3=psd("yaw_accel_noise_psd_deg2_s3", DEFAULT_YAW_ACCEL_PSD_DEG2_S3),
             position_noise_psd_m2_s=psd("position_noise_psd_m2_s", DEFAULT_POSITION_PSD_M2_S),
             heading_noise_psd_deg2_s=psd("heading_noise_psd_deg2_s", DEFAULT_HEADING_PSD_DEG2_S),
-            gnss_std_m=get_array(
-                cfg, "gnss_std_m", section, (2,), gnss_default, 0.0, MAX_STD, lo_open=True
-            ),
+            gnss_std_m=get_array(cfg, "gnss_std_m", section, (2,), gnss_default, 0.0, MAX_STD, lo_open=True),
             heading_std_deg=std("heading_std_deg", head_default),
             yaw_rate_std_deg_s=std("yaw_rate_std_deg_s", 0.05),
             antenna_offset_m=gnss.antenna_offset_m,
@@ -188,14 +184,10 @@ class NavigationParams:
                 [
                     std("initial_position_std_m", DEFAULT_INITIAL_STD["position_m"]),
                     std("initial_position_std_m", DEFAULT_INITIAL_STD["position_m"]),
-                    math.radians(
-                        std("initial_heading_std_deg", DEFAULT_INITIAL_STD["heading_deg"])
-                    ),
+                    math.radians(std("initial_heading_std_deg", DEFAULT_INITIAL_STD["heading_deg"])),
                     std("initial_speed_std_mps", DEFAULT_INITIAL_STD["speed_mps"]),
                     std("initial_speed_std_mps", DEFAULT_INITIAL_STD["speed_mps"]),
-                    math.radians(
-                        std("initial_yaw_rate_std_deg_s", DEFAULT_INITIAL_STD["yaw_rate_deg_s"])
-                    ),
+                    math.radians(std("initial_yaw_rate_std_deg_s", DEFAULT_INITIAL_STD["yaw_rate_deg_s"])),
                 ]
             ),
         )

@@ -38,9 +38,7 @@ def check_keys(cfg: Mapping[str, Any], allowed: Iterable[str], section: str) -> 
     allowed = tuple(allowed)
     for key in cfg:
         if key not in allowed:
-            raise ScenarioError(
-                f"{section}.{key}: unknown key; allowed keys: {', '.join(sorted(allowed))}"
-            )
+            raise ScenarioError(f"{section}.{key}: unknown key; allowed keys: {', '.join(sorted(allowed))}")
 
 
 def _fmt(value: Any) -> str:
@@ -97,9 +95,7 @@ def get_array(
     try:
         arr = np.array(raw, dtype=float)
     except (TypeError, ValueError):
-        raise ScenarioError(
-            f"{name}: {_fmt(raw)} is not numeric; expected numbers in {rng_text}"
-        ) from None
+        raise ScenarioError(f"{name}: {_fmt(raw)} is not numeric; expected numbers in {rng_text}") from None
     if arr.shape != tuple(shape):
         want = "a number" if shape == () else f"an array of shape {tuple(shape)}"
         raise ScenarioError(f"{name}: {_fmt(raw)} has shape {arr.shape}; expected {want}")
@@ -124,9 +120,7 @@ def get_float(
     return float(get_array(cfg, key, section, (), default, lo, hi, lo_open))
 
 
-def get_choice(
-    cfg: Mapping[str, Any], key: str, section: str, default: str, choices: Iterable[str]
-) -> str:
+def get_choice(cfg: Mapping[str, Any], key: str, section: str, default: str, choices: Iterable[str]) -> str:
     """Read a string option that must be one of ``choices``."""
     choices = tuple(choices)
     value = cfg.get(key, default)

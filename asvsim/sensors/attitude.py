@@ -114,9 +114,7 @@ class AttitudeSensorParams:
         )
         return cls(
             rate_Hz=get_float(cfg, "rate_Hz", section, DEFAULT_RATE_HZ, 0.0, MAX_RATE_HZ, True),
-            noise_deg=get_array(
-                cfg, "noise_deg", section, (3,), DEFAULT_NOISE_DEG, 0.0, MAX_NOISE_DEG
-            ),
+            noise_deg=get_array(cfg, "noise_deg", section, (3,), DEFAULT_NOISE_DEG, 0.0, MAX_NOISE_DEG),
             bias_deg=bias,
             bias_drift_deg_rtHz=get_array(
                 cfg,

@@ -68,9 +68,7 @@ class GNSSParams:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "noise_m", as_vector(self.noise_m, 2, "noise_m"))
-        object.__setattr__(
-            self, "antenna_offset_m", as_vector(self.antenna_offset_m, 3, "antenna_offset_m")
-        )
+        object.__setattr__(self, "antenna_offset_m", as_vector(self.antenna_offset_m, 3, "antenna_offset_m"))
         if np.any(self.noise_m < 0.0):
             raise ValueError("noise_m must be >= 0")
         for name in ("dropout_rate_per_s", "dropout_duration_s", "correlation_time_s"):
@@ -121,12 +119,8 @@ class GNSSParams:
             dropout_rate_per_s=get_float(
                 cfg, "dropout_rate_per_s", section, 0.0, 0.0, MAX_DROPOUT_RATE_PER_S
             ),
-            dropout_duration_s=get_float(
-                cfg, "dropout_duration_s", section, 0.0, 0.0, MAX_DROPOUT_S
-            ),
-            correlation_time_s=get_float(
-                cfg, "correlation_time_s", section, 0.0, 0.0, MAX_CORRELATION_S
-            ),
+            dropout_duration_s=get_float(cfg, "dropout_duration_s", section, 0.0, 0.0, MAX_DROPOUT_S),
+            correlation_time_s=get_float(cfg, "correlation_time_s", section, 0.0, 0.0, MAX_CORRELATION_S),
         )
 
 
@@ -170,9 +164,7 @@ def _position_error(
     return e * params.noise_m
 
 
-def dropout_mask(
-    params: GNSSParams, time_s: ArrayLike, rng: np.random.Generator
-) -> NDArray[np.bool_]:
+def dropout_mask(params: GNSSParams, time_s: ArrayLike, rng: np.random.Generator) -> NDArray[np.bool_]:
     """True where a sample falls inside an outage.
 
     Outage starts are a Poisson process on [t0 - duration, t_end] (so the run may begin

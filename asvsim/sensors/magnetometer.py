@@ -254,9 +254,7 @@ class MagnetometerParams:
             distortion = {**drawn, **explicit}
         rate = get_float(cfg, "rate_Hz", section, DEFAULT_RATE_HZ, 0.0, MAX_RATE_HZ, lo_open=True)
         if "noise_std_nT" in cfg and "noise_density_nT_rtHz" in cfg:
-            raise ScenarioError(
-                f"{section}.noise_std_nT: give either noise_std_nT or noise_density_nT_rtHz"
-            )
+            raise ScenarioError(f"{section}.noise_std_nT: give either noise_std_nT or noise_density_nT_rtHz")
         if "noise_std_nT" in cfg:
             std = get_float(cfg, "noise_std_nT", section, 0.0, 0.0, MAX_NOISE_NT)
             density = std / np.sqrt(0.5 * rate)
@@ -272,9 +270,7 @@ class MagnetometerParams:
         return cls(
             **distortion,
             noise_density_nT_rtHz=density,
-            bias_drift_nT_rtHz=get_float(
-                cfg, "bias_drift_nT_rtHz", section, 0.0, 0.0, MAX_DRIFT_NT_RTHZ
-            ),
+            bias_drift_nT_rtHz=get_float(cfg, "bias_drift_nT_rtHz", section, 0.0, 0.0, MAX_DRIFT_NT_RTHZ),
             quantisation_nT=get_float(cfg, "quantisation_nT", section, 0.0, 0.0, MAX_NOISE_NT),
             rate_Hz=rate,
             lever_arm_m=get_array(
@@ -351,9 +347,7 @@ def _draw_distortion(
 
     axes = _random_rotation(rng)
     scales = 1.0 + spread * (rng.uniform(size=3) - 0.5)
-    misalignment = np.clip(
-        rng.standard_normal(3) * mis_std_rad, -MAX_MISALIGNMENT_RAD, MAX_MISALIGNMENT_RAD
-    )
+    misalignment = np.clip(rng.standard_normal(3) * mis_std_rad, -MAX_MISALIGNMENT_RAD, MAX_MISALIGNMENT_RAD)
     magnitude = rng.uniform(lo_hi[0], lo_hi[1], size=3)
     sign = np.where(rng.uniform(size=3) < 0.5, -1.0, 1.0)
     coeffs = rng.standard_normal((3, n_k)) * c_std
@@ -373,8 +367,7 @@ def _n_thrusters(cfg: Mapping[str, Any], section: str) -> int:
         k = arr.shape[1] if arr.ndim == 2 else -1
         if value is not None and value != k:
             raise ScenarioError(
-                f"{section}.n_thrusters: {value!r} disagrees with the {k} columns of "
-                "current_coeffs_nT_per_A"
+                f"{section}.n_thrusters: {value!r} disagrees with the {k} columns of current_coeffs_nT_per_A"
             )
         if k >= 0:
             return k
@@ -386,15 +379,12 @@ def _n_thrusters(cfg: Mapping[str, Any], section: str) -> int:
         or not (0 <= value <= MAX_THRUSTERS)
     ):
         raise ScenarioError(
-            f"{section}.n_thrusters: {value!r} is not allowed; expected an integer in "
-            f"[0, {MAX_THRUSTERS}]"
+            f"{section}.n_thrusters: {value!r} is not allowed; expected an integer in [0, {MAX_THRUSTERS}]"
         )
     return int(value)
 
 
-def _explicit_distortion(
-    cfg: Mapping[str, Any], section: str, n_k: int
-) -> dict[str, NDArray[np.float64]]:
+def _explicit_distortion(cfg: Mapping[str, Any], section: str, n_k: int) -> dict[str, NDArray[np.float64]]:
     """The distortion parameters given explicitly in ``cfg``, validated."""
     out: dict[str, NDArray[np.float64]] = {}
     if "soft_iron" in cfg:
