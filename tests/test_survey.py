@@ -123,3 +123,17 @@ def test_bad_world_or_sensor_keys_exit_2_and_write_nothing(tmp_path, table, need
     assert r.returncode == 2
     assert len(r.stderr.strip().splitlines()) == 1 and needle in r.stderr
     assert not out.exists()
+
+
+def test_diurnal_world_writes_a_base_station_record(tmp_path):
+    from asvsim.mission.survey import write_survey
+    from asvsim.mission.surveylog import read_table
+
+    sv = _survey({"world.diurnal": {"amplitude_nT": 25.0, "period_s": 3600.0, "seed": 1}})
+    write_survey(sv, tmp_path, figures=False)
+    base = read_table(tmp_path / "base_station.csv", ("time_s", "F_nT"))
+    assert np.allclose(base["time_s"], sv.log["time_s"], rtol=0, atol=1e-6)
+    # the base station sees exactly the world's diurnal variation on top of a static field
+    expected = sv.world.diurnal_ned(sv.log["time_s"])
+    assert np.allclose(base["diurnal_n_nT"], expected[:, 0])
+    assert np.ptp(base["F_nT"]) > 1.0

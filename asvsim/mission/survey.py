@@ -213,13 +213,19 @@ def survey_grid(survey: Survey, resolution_m: float = GRID_RESOLUTION_M):
 
 
 def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> list[Path]:
-    """Write log.csv, truth.csv, truth.json, truth_grid.nc and the magnetometer figures."""
+    """Write log.csv, truth.csv, truth.json, truth_grid.nc (and base_station.csv when the
+    world has a diurnal variation) and the magnetometer figures."""
     out = Path(out_dir)
     write_table(out / "log.csv", survey.log)
     write_table(out / "truth.csv", survey.truth)
     write_json(out / "truth.json", survey.truth_params)
     write_truth_grid(survey_grid(survey), out / "truth_grid.nc")
     paths = [out / f for f in ("log.csv", "truth.csv", "truth.json", "truth_grid.nc")]
+    if survey.world.diurnal is not None:
+        # a base-station magnetometer at the local origin, on the survey's clock (for the
+        # diurnal correction a real survey would apply)
+        write_table(out / "base_station.csv", survey.world.base_station_record(survey.log["time_s"]))
+        paths.append(out / "base_station.csv")
     if figures:
         from asvsim import plots
 
