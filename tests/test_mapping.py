@@ -244,6 +244,9 @@ def test_component_arguments_are_checked():
     # fixed two-component values are used as given (sorted by length scale)
     g = GPGridder((20.0, 2.0), (1.0, 3.0), 0.1).fit(X, X[:, 0])
     assert g.length_scales_m_ == pytest.approx([2.0, 20.0]) and g.n_components_ == 2
+    # fixed signal stds with learned length scales keep the given stds
+    h = GPGridder(signal_std_nT=(0.5, 2.0)).fit(X, X[:, 0])
+    assert h.signal_stds_nT_ == pytest.approx([0.5, 2.0]) and h.n_components_ == 2
 
 
 def two_scale_survey(seed, spacing_m=30.0):
@@ -260,7 +263,7 @@ def two_scale_survey(seed, spacing_m=30.0):
     return xy, y, q, broad(q) + sharp(q)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_two_components_beat_one_and_linear_on_a_two_scale_field(seed):
     xy, y, q, truth = two_scale_survey(seed)
     rmse, cov = {}, {}

@@ -339,8 +339,9 @@ class GPGridder:
     length_scale_m, signal_std_nT : float, sequence of floats, or None
         Fix the length scale(s) (metres) or signal std(s) (units of the values: nT for F
         maps, degrees for D/I maps); None learns them. A scalar fixes a one-component model
-        (whatever ``components`` says); a sequence of two, sorted by length scale, fixes
-        the two components.
+        (whatever ``components`` says); a sequence of two fixes the two components, given
+        as (short-scale, long-scale) (fixed length scales are sorted; fixed signal stds
+        keep their order and pair with the learned length scales started short, long).
     noise_std_nT : float or None
         Fix the white-noise std (units of the values); None learns it. When all are given
         no optimisation runs.
@@ -665,6 +666,8 @@ class GPGridder:
                 continue
             la, lb = sorted((c, ell_1))
             p = np.log([0.5 * s2_1, la, 0.5 * s2_1, lb, n2_1])
+            if sig_fix is not None:  # fixed signal stds, learned length scales
+                p[[0, 2]] = 2 * np.log(sig_fix / scale)
             starts.append(p)
             vals.append(_neg_log_ml(np.zeros(0), np.zeros(5, bool), p, D2, y, grad=False))
         if not starts:
@@ -677,9 +680,9 @@ class GPGridder:
         p2 = self._search(
             [starts[k] for k in order], free, [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS)], D2, y
         )
-        if p2[1] > p2[3]:
+        if p2[1] > p2[3] and sig_fix is None:  # fixed stds keep their given order
             p2 = p2[[2, 3, 0, 1, 4]]
-        if not self.select_components:
+        if not self.select_components or sig_fix is not None:
             return p2
         nll1 = _neg_log_ml(np.zeros(0), np.zeros(3, bool), best1, D2, y, grad=False)
         nll2 = _neg_log_ml(np.zeros(0), np.zeros(5, bool), p2, D2, y, grad=False)
@@ -727,7 +730,7 @@ class GPGridder:
         )
         p = p0.copy()
         p[free] = res.x
-        if c == 2 and p[1] > p[3]:
+        if c == 2 and p[1] > p[3] and sig_fix is None:
             p = p[[2, 3, 0, 1, 4]]
         self._set_params(p)
         K = _kernel(D2, self._s2s, self._ells)
