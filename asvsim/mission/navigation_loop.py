@@ -22,7 +22,7 @@ from asvsim.mission.simulate import Track, advance, build_batch, make_tracks
 from asvsim.navigation.params import NavigationParams, build_ekf
 from asvsim.rng import stream
 from asvsim.sensors import AttitudeSensorParams, GNSSParams
-from asvsim.sensors.gnss import antenna_position, dropout_mask
+from asvsim.sensors.gnss import dropout_mask
 from asvsim.vessel.layout import P_YT, X_CP, X_CS, X_E, X_N, X_PSI, X_R, X_U, X_V
 from asvsim.vessel.model import body_acceleration, body_acceleration_jacobian
 from asvsim.vessel.thrusters import thrust_N
@@ -82,6 +82,7 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
     def jac(nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return body_acceleration_jacobian(nu[0], nu[1], nu[2], pv)
 
+    ant_x, ant_y = float(gnss.antenna_offset_m[0]), float(gnss.antenna_offset_m[1])
     x = batch.x[0]
     x0 = np.array(
         [x[X_N] + gnss_err[0, 0], x[X_E] + gnss_err[0, 1], x[X_PSI] + head_err[0], x[X_U], 0.0, 0.0]
@@ -106,10 +107,10 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
         if lost[j]:
             ekf.update_attitude(psi_meas, x[X_R] + rate_err[j])
         else:
-            an, ae = antenna_position(gnss.antenna_offset_m, x[X_N], x[X_E], x[X_PSI])
-            ekf.update_gnss_attitude(
-                float(an) + gnss_err[j, 0], float(ae) + gnss_err[j, 1], psi_meas, x[X_R] + rate_err[j]
-            )
+            c, sn = math.cos(x[X_PSI]), math.sin(x[X_PSI])  # antenna = position + R(psi) offset
+            an = x[X_N] + c * ant_x - sn * ant_y + gnss_err[j, 0]
+            ae = x[X_E] + sn * ant_x + c * ant_y + gnss_err[j, 1]
+            ekf.update_gnss_attitude(an, ae, psi_meas, x[X_R] + rate_err[j])
         batch.nav[0] = ekf.x
         t_filt += time.perf_counter() - t1
         times.append(batch.step * batch.dt)
