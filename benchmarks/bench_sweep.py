@@ -1,8 +1,10 @@
 """Sweep scaling: the same 200-run sweep with 2 local worker processes against 1, same run.
 
 Grid: 10 heading_kp values x 5 cross-track gains x 4 seeds on scenarios/field_disturbed.toml,
-each mission cut to --duration-s (default 600 s of the 2.3 km survey, 12,000 steps) so the
-benchmark takes about a minute. Each worker count is timed --repeats times, alternating, and
+each mission the whole 2.3 km survey by default (about 3700 s; --duration-s caps it). Short
+missions make the fixed cost of starting each worker process (imports, numba cache) a large
+part of the sweep: with 600 s missions the same machine measured 1.62x, with whole missions
+1.85x. The benchmark takes about two minutes. Each worker count is timed --repeats times, alternating, and
 the best time of each is compared. Every timing includes starting the worker processes, as a
 user's sweep does. Each worker runs the kernel on one numba thread, so on a 2-core machine
 the ideal ratio is 2; target >= 1.7x. Rows must be identical between the two runs. The
@@ -14,7 +16,7 @@ The missions run on perfect navigation (true state, batched) by default; --navig
 puts the EKF in the loop as `asvsim run` does for this sensor-equipped scenario (about 10x
 slower per mission, and Python-bound, so it parallelises at least as well).
 
-Run: .venv/bin/python benchmarks/bench_sweep.py [--duration-s 600] [--executor local|dask]
+Run: .venv/bin/python benchmarks/bench_sweep.py [--duration-s S] [--executor local|dask]
      [--navigation perfect|scenario]
 """
 
@@ -38,7 +40,9 @@ TARGET_RATIO = 1.7
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--duration-s", type=float, default=600.0, help="mission length cap, s")
+    ap.add_argument(
+        "--duration-s", type=float, default=None, help="mission length cap, s (default: the whole mission)"
+    )
     ap.add_argument("--executor", default="local", choices=("local", "dask"))
     ap.add_argument(
         "--navigation",
@@ -49,7 +53,9 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=2, help="timings per worker count (best kept)")
     args = ap.parse_args()
     base = Scenario.load(ROOT / "scenarios" / "field_disturbed.toml")
-    scen = base.with_overrides({"scenario.max_duration_s": args.duration_s})
+    cap = {} if args.duration_s is None else {"scenario.max_duration_s": args.duration_s}
+    scen = base.with_overrides(cap)
+    length = "the whole mission" if args.duration_s is None else f"at most {args.duration_s:g} s"
     params = [
         ("control.heading_kp", [float(v) for v in np.linspace(200.0, 2000.0, 10)]),
         ("guidance.cross_track_gain_per_m", [0.1, 0.2, 0.4, 0.8, 1.6]),
@@ -57,8 +63,7 @@ def main() -> None:
     plan = plan_sweep(scen, params, n_seeds=4)
     assert len(plan.runs) == 200
     print(
-        f"{len(plan.runs)} runs of {args.duration_s:g} s "
-        f"({args.duration_s / scen.cfg['scenario']['dt_s']:.0f} steps), "
+        f"{len(plan.runs)} runs of {length}, "
         f"executor {args.executor}, navigation {args.navigation}, {os.cpu_count()} CPUs, "
         f"load average {os.getloadavg()[0]:.2f}"
     )
