@@ -42,17 +42,33 @@ def _figure(**kw):
     return Figure(**kw)
 
 
+SPHERE_MESH = 24  # meridians and parallels of the calibration sphere wireframe
+
+
 def body_scatter_figure(log: SurveyLog, cal: CalibratedLog):
-    """Raw, calibrated and reference (``R_i^T B_ref``) readings in the body frame, µT."""
+    """Raw, calibrated and reference (``R_i^T B_ref``) readings in the body frame, µT, with the
+    calibration sphere |m| = F_ref that calibrated readings should lie on (wireframe in 3-D,
+    its outline circle in each projection). The reference is drawn first, lightly, so the
+    calibrated points on top of it stay visible."""
     s = _stride(len(log))
     raw = log.mag_body_nT[s] / 1e3
     calb = cal.mag_cal_nT[s] / 1e3
     ref = ned_to_body(log.R_nb[s], cal.reference_ned_nT) / 1e3
+    radius = float(np.linalg.norm(cal.reference_ned_nT)) / 1e3
     fig = _figure(figsize=(11, 9))
     ax = fig.add_subplot(2, 2, 1, projection="3d")
-    sets = (("raw", raw, "tab:red"), ("calibrated", calb, "tab:blue"), ("reference", ref, "k"))
-    for label, p, c in sets:
-        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=1, c=c, label=label, alpha=0.5)
+    sets = (
+        ("reference", ref, "0.6", 0.3),
+        ("raw", raw, "tab:red", 0.5),
+        ("calibrated", calb, "tab:blue", 0.5),
+    )
+    lon, lat = np.meshgrid(
+        np.linspace(0, 2 * np.pi, SPHERE_MESH), np.linspace(-np.pi / 2, np.pi / 2, SPHERE_MESH)
+    )
+    ax.plot_wireframe(radius * np.cos(lat) * np.cos(lon), radius * np.cos(lat) * np.sin(lon),
+                      radius * np.sin(lat), color="0.8", lw=0.3, label="calibration sphere")  # fmt: skip
+    for label, p, c, alpha in sets:
+        ax.scatter(p[:, 0], p[:, 1], p[:, 2], s=1, c=c, label=label, alpha=alpha)
     plane = fit_plane(raw)
     span = 1.2 * plane.spread[0] * np.sqrt(2.0)
     u, v = np.meshgrid(np.linspace(-span, span, 2), np.linspace(-span, span, 2))
@@ -65,8 +81,10 @@ def body_scatter_figure(log: SurveyLog, cal: CalibratedLog):
     _legend(ax, loc="upper left", fontsize=8)
     for k, (i, j) in enumerate(((0, 1), (0, 2), (1, 2)), start=2):
         a = fig.add_subplot(2, 2, k)
-        for label, p, c in sets:
-            a.scatter(p[:, i], p[:, j], s=1, c=c, label=label, alpha=0.5)
+        circle = np.linspace(0, 2 * np.pi, 4 * SPHERE_MESH)
+        a.plot(radius * np.cos(circle), radius * np.sin(circle), color="0.7", lw=0.8)
+        for label, p, c, alpha in sets:
+            a.scatter(p[:, i], p[:, j], s=1, c=c, label=label, alpha=alpha)
         a.set_xlabel("xyz"[i] + " (µT)")
         a.set_ylabel("xyz"[j] + " (µT)")
         a.set_aspect("equal", adjustable="datalim")
