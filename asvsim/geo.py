@@ -155,3 +155,39 @@ class LocalFrame:
 @lru_cache(maxsize=64)
 def _transformer_pipeline(pipeline: str) -> Transformer:
     return Transformer.from_pipeline(pipeline)
+
+
+GRID_DIMS = ("northing_m", "easting_m")
+
+
+def cf_grid_coords(easting_m: ArrayLike, northing_m: ArrayLike) -> dict:
+    """CF coordinate variables of a UTM grid (``easting_m``, ``northing_m``) for xarray."""
+    return {
+        "easting_m": (
+            "easting_m",
+            np.asarray(easting_m, float),
+            {
+                "units": "m",
+                "standard_name": "projection_x_coordinate",
+                "long_name": "UTM easting",
+                "axis": "X",
+            },
+        ),
+        "northing_m": (
+            "northing_m",
+            np.asarray(northing_m, float),
+            {
+                "units": "m",
+                "standard_name": "projection_y_coordinate",
+                "long_name": "UTM northing",
+                "axis": "Y",
+            },
+        ),
+    }
+
+
+def cf_crs_variable(utm: UTMProjection) -> tuple:
+    """The scalar ``crs`` grid-mapping variable of a UTM grid (pyproj's ``to_cf()``
+    attributes, keeping the scalar ones a netCDF3 file can store)."""
+    attrs = {k: v for k, v in utm.crs.to_cf().items() if isinstance(v, (str, int, float))}
+    return ((), np.int32(0), attrs)

@@ -75,3 +75,9 @@ def to_jsonable(obj: Any) -> Any:
     if isinstance(obj, os.PathLike):
         return str(obj)
     return obj
+
+
+def write_netcdf(ds: Any, path: str | os.PathLike) -> None:
+    """Write an xarray Dataset as netCDF3 (64-bit offsets, xarray's scipy engine) atomically."""
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")

@@ -33,8 +33,8 @@ from asvsim.field.diurnal import Diurnal
 from asvsim.field.reference import MODELS, check_date, reference_field
 from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet, _as_points
 from asvsim.frames import field_elements
-from asvsim.geo import LocalFrame, UTMProjection
-from asvsim.io import atomic_path
+from asvsim.geo import GRID_DIMS, LocalFrame, UTMProjection, cf_crs_variable, cf_grid_coords
+from asvsim.io import write_netcdf
 
 #: Horizontal step (m) of the central differences that give the core gradient.
 GRADIENT_STEP_H_M = 1000.0
@@ -230,7 +230,7 @@ class MagneticWorld:
         el = field_elements(total)
         anomaly = el["F"] - np.linalg.norm(core, axis=1)
         shape = nn.shape
-        dims = ("northing_m", "easting_m")
+        dims = GRID_DIMS
 
         def var(values, units, long_name, standard_name=None):
             attrs = {"units": units, "long_name": long_name, "grid_mapping": "crs"}
@@ -247,29 +247,10 @@ class MagneticWorld:
                 "mag_n_nT": var(total[:, 0], "nT", "magnetic field, north component (X)"),
                 "mag_e_nT": var(total[:, 1], "nT", "magnetic field, east component (Y)"),
                 "mag_d_nT": var(total[:, 2], "nT", "magnetic field, down component (Z)"),
-                "crs": xr.Variable((), np.int32(0), utm.crs.to_cf()),
+                "crs": cf_crs_variable(utm),
             },
             coords={
-                "easting_m": (
-                    "easting_m",
-                    e,
-                    {
-                        "units": "m",
-                        "standard_name": "projection_x_coordinate",
-                        "long_name": "UTM easting",
-                        "axis": "X",
-                    },
-                ),
-                "northing_m": (
-                    "northing_m",
-                    n,
-                    {
-                        "units": "m",
-                        "standard_name": "projection_y_coordinate",
-                        "long_name": "UTM northing",
-                        "axis": "Y",
-                    },
-                ),
+                **cf_grid_coords(e, n),
                 "lat": (
                     dims,
                     lat.reshape(shape),
@@ -394,5 +375,4 @@ class MagneticWorld:
 
 def write_truth_grid(ds, path) -> None:
     """Write a truth-grid Dataset as netCDF3 (scipy engine) atomically (temp name + rename)."""
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="scipy")
+    write_netcdf(ds, path)

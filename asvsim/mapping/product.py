@@ -28,8 +28,8 @@ import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import MappingError
-from asvsim.geo import UTMProjection
-from asvsim.io import atomic_path
+from asvsim.geo import GRID_DIMS, UTMProjection, cf_crs_variable, cf_grid_coords
+from asvsim.io import write_netcdf
 from asvsim.mapping.grid import (
     auto_resolution_m,
     default_mask_distance_m,
@@ -212,7 +212,7 @@ def build_map(
         "lat_deg": lat,
         "lon_deg": lon,
     }
-    dims = ("northing_m", "easting_m")
+    dims = GRID_DIMS
     data_vars = {}
     for k, v in fields.items():
         units, long_name = MAP_VARIABLES[k]
@@ -231,34 +231,8 @@ def build_map(
             "units": "1",
         },
     )
-    cf = utm.crs.to_cf()
-    data_vars["crs"] = (
-        (),
-        np.int32(0),
-        {k: v for k, v in cf.items() if isinstance(v, (str, int, float))},
-    )
-    coords = {
-        "easting_m": (
-            "easting_m",
-            ge,
-            {
-                "units": "m",
-                "standard_name": "projection_x_coordinate",
-                "long_name": "UTM easting",
-                "axis": "X",
-            },
-        ),
-        "northing_m": (
-            "northing_m",
-            gn,
-            {
-                "units": "m",
-                "standard_name": "projection_y_coordinate",
-                "long_name": "UTM northing",
-                "axis": "Y",
-            },
-        ),
-    }
+    data_vars["crs"] = cf_crs_variable(utm)
+    coords = cf_grid_coords(ge, gn)
     attrs = {
         "Conventions": "CF-1.8",
         "title": "asvsim magnetic map",
@@ -285,8 +259,7 @@ def build_map(
 
 def write_map(ds: xr.Dataset, path: str | os.PathLike) -> None:
     """Write a map dataset as netCDF3 (scipy engine), atomically."""
-    with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp, engine="scipy", format="NETCDF3_64BIT")
+    write_netcdf(ds, path)
 
 
 _X_NAMES = ("easting_m", "easting", "x", "x_m", "E", "e")
