@@ -19,6 +19,7 @@ import numpy as np
 from asvsim.frames import wrap_angle
 from asvsim.mission.kernel import NR, RECORD_NAMES
 from asvsim.mission.simulate import Track, advance, build_batch, make_tracks
+from asvsim.mission.survey import pose_sensor_params
 from asvsim.navigation.params import NavigationParams, build_ekf
 from asvsim.rng import stream
 from asvsim.sensors import AttitudeSensorParams, GNSSParams
@@ -40,16 +41,9 @@ class NavigationRecord:
 
 
 def navigation_params(scenario, seed: int) -> tuple[NavigationParams, AttitudeSensorParams, GNSSParams]:
-    """The EKF, FOG and GNSS parameters of a scenario (drawn exactly as the survey draws them)."""
-    sensors = scenario.cfg["sensors"]
-    att = AttitudeSensorParams.from_config(
-        sensors.get("attitude", {}),
-        stream(seed, 0, "attitude"),
-        section=f"{scenario.where}: sensors.attitude",
-    )
-    gnss = GNSSParams.from_config(
-        sensors.get("gnss", {}), stream(seed, 0, "gnss"), section=f"{scenario.where}: sensors.gnss"
-    )
+    """The EKF, FOG and GNSS parameters of a scenario (the FOG and GNSS drawn exactly as the
+    survey draws them: :func:`asvsim.mission.survey.pose_sensor_params`)."""
+    att, gnss = pose_sensor_params(scenario, seed)
     nav = NavigationParams.from_config(
         scenario.cfg["navigation"], gnss, att, section=f"{scenario.where}: navigation"
     )

@@ -87,13 +87,21 @@ def sensor_models(
         stream(seed, 0, "magnetometer"),
         section=f"{where}: sensors.magnetometer",
     )
+    att, gnss = pose_sensor_params(scenario, seed)
+    return world, mag, att, gnss
+
+
+def pose_sensor_params(scenario, seed: int) -> tuple[AttitudeSensorParams, GNSSParams]:
+    """The attitude sensor's and the GNSS's parameters, drawn from the run's seed (the same
+    draws the navigation filter and the survey log use)."""
+    where = scenario.where
     att = AttitudeSensorParams.from_config(
         _sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"), section=f"{where}: sensors.attitude"
     )
     gnss = GNSSParams.from_config(
         _sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"), section=f"{where}: sensors.gnss"
     )
-    return world, mag, att, gnss
+    return att, gnss
 
 
 def _resample(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
