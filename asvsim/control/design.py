@@ -53,17 +53,9 @@ from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
 from asvsim.control.laws import (
-    C_FF_U,
-    C_FF_UU,
-    C_I_MAX,
-    C_KD_PSI,
-    C_KI_U,
-    C_KP_PSI,
-    C_KP_U,
-    C_N_MAX,
-    NC,
     NK,
     allocate,
+    control_params,
     heading_pd,
     speed_pi,
 )
@@ -588,11 +580,8 @@ def simulate_heading_step(
     pv = pack_vessel(vessel, co)
     U = vessel.cruise_speed_mps if speed_mps is None else float(speed_mps)
     x, _c0 = _trimmed_state(pv, U, dt_s, SETTLE_S)
-    cp, cs = np.zeros(NC), np.zeros(NK)
-    cp[C_KP_PSI], cp[C_KD_PSI] = gains.kp, gains.kd
-    cp[C_KP_U], cp[C_KI_U] = cfg["speed_kp"], cfg["speed_ki"]
-    cp[C_N_MAX], cp[C_I_MAX] = cfg["max_yaw_moment_Nm"], cfg["speed_integral_limit_N"]
-    cp[C_FF_U], cp[C_FF_UU] = -co.X_u, -co.X_uu
+    cp = control_params({**cfg, "heading_kp": gains.kp, "heading_kd": gains.kd}, co.X_u, co.X_uu)
+    cs = np.zeros(NK)
     psi_d = math.radians(step_deg)
     k, tmp = np.empty((4, L.NX)), np.empty(L.NX)
     n = int(round(duration_s / dt_s))

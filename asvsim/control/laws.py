@@ -12,6 +12,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
+import numpy as np
 from numba import njit
 
 from asvsim.guidance.laws import wrap
@@ -24,6 +27,24 @@ NC = 8
 # control state row
 (K_INT,) = range(1)
 NK = 1
+
+
+def control_params(cfg: Mapping, X_u: float, X_uu: float) -> np.ndarray:
+    """The (NC,) control parameter row from a scenario's ``[control]`` table.
+
+    Parameters
+    ----------
+    cfg : mapping
+        heading_kp, heading_kd, speed_kp, speed_ki, max_yaw_moment_Nm, speed_integral_limit_N.
+    X_u, X_uu : float
+        The vessel's surge damping (negative), for the speed feed-forward.
+    """
+    cp = np.zeros(NC)
+    cp[C_KP_PSI], cp[C_KD_PSI] = cfg["heading_kp"], cfg["heading_kd"]
+    cp[C_KP_U], cp[C_KI_U] = cfg["speed_kp"], cfg["speed_ki"]
+    cp[C_N_MAX], cp[C_I_MAX] = cfg["max_yaw_moment_Nm"], cfg["speed_integral_limit_N"]
+    cp[C_FF_U], cp[C_FF_UU] = -X_u, -X_uu
+    return cp
 
 
 @njit(cache=True)

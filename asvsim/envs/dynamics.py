@@ -22,31 +22,15 @@ import numpy as np
 from numba import njit
 
 from asvsim.control.laws import (
-    C_FF_U,
-    C_FF_UU,
-    C_I_MAX,
-    C_KD_PSI,
-    C_KI_U,
-    C_KP_PSI,
-    C_KP_U,
-    C_N_MAX,
-    NC,
     allocate,
+    control_params,
     heading_pd,
     speed_pi,
 )
 from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import (
-    G_ACCEPT,
-    G_BLEND_PSI,
-    G_BLEND_S,
-    G_CT_GAIN,
-    G_ILOS_GAIN,
-    G_LAW,
-    G_LOOKAHEAD,
-    G_SPEED,
     GUIDANCE_LAWS,
-    NG,
+    guidance_params,
 )
 from asvsim.mission.schema import SCHEMA
 from asvsim.vessel.disturbances import Environment, current_velocity, draw_tables, wave_load, wind_velocity
@@ -153,20 +137,8 @@ def vessel_rows(
         defaults.update(given or {})
     if g["law"] not in GUIDANCE_LAWS:
         raise ScenarioError(f"env guidance law {g['law']!r} unknown; allowed: {', '.join(GUIDANCE_LAWS)}")
-    cp = np.zeros(NC)
-    cp[C_KP_PSI], cp[C_KD_PSI] = c["heading_kp"], c["heading_kd"]
-    cp[C_KP_U], cp[C_KI_U] = c["speed_kp"], c["speed_ki"]
-    cp[C_N_MAX], cp[C_I_MAX] = c["max_yaw_moment_Nm"], c["speed_integral_limit_N"]
-    cp[C_FF_U], cp[C_FF_UU] = -co.X_u, -co.X_uu
-    gp = np.zeros(NG)
-    gp[G_LAW] = GUIDANCE_LAWS[g["law"]]
-    gp[G_LOOKAHEAD] = g["lookahead_m"]
-    gp[G_ILOS_GAIN] = g["ilos_gain"]
-    gp[G_CT_GAIN] = g["cross_track_gain_per_m"]
-    gp[G_BLEND_PSI] = math.radians(g["blend_heading_scale_deg"])
-    gp[G_BLEND_S] = g["blend_distance_scale_m"]
-    gp[G_ACCEPT] = g["acceptance_radius_m"]
-    gp[G_SPEED] = vessel.cruise_speed_mps if speed_mps is None else float(speed_mps)
+    cp = control_params(c, co.X_u, co.X_uu)
+    gp = guidance_params(g, vessel.cruise_speed_mps if speed_mps is None else float(speed_mps))
     return pack_vessel(vessel, co), cp, gp, vessel, co
 
 

@@ -23,7 +23,9 @@ local north/east metres; heading psi_c clockwise from north.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
+import numpy as np
 from numba import njit
 
 GUIDANCE_LAWS: dict[str, int] = {"blended": 0, "los": 1, "lookahead": 2, "ilos": 3}
@@ -34,6 +36,21 @@ NG = 8
 # guidance state row
 (S_K, S_PN, S_PE, S_YINT, S_DIST, S_DONE, S_LN, S_LE, S_PSI_E, S_CT, S_PSI_D) = range(11)
 NS = 11
+
+
+def guidance_params(cfg: Mapping, speed_mps: float) -> np.ndarray:
+    """The (NG,) guidance parameter row from a scenario's ``[guidance]`` table (angles in
+    degrees there) and the speed set-point in m/s."""
+    gp = np.zeros(NG)
+    gp[G_LAW] = GUIDANCE_LAWS[cfg["law"]]
+    gp[G_LOOKAHEAD] = cfg["lookahead_m"]
+    gp[G_ILOS_GAIN] = cfg["ilos_gain"]
+    gp[G_CT_GAIN] = cfg["cross_track_gain_per_m"]
+    gp[G_BLEND_PSI] = math.radians(cfg["blend_heading_scale_deg"])
+    gp[G_BLEND_S] = cfg["blend_distance_scale_m"]
+    gp[G_ACCEPT] = cfg["acceptance_radius_m"]
+    gp[G_SPEED] = speed_mps
+    return gp
 
 
 @njit(cache=True, inline="always")

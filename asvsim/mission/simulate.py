@@ -13,17 +13,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from asvsim.control.laws import C_FF_U, C_FF_UU, C_I_MAX, C_KD_PSI, C_KI_U, C_KP_PSI, C_KP_U, C_N_MAX, NC, NK
+from asvsim.control.laws import (
+    NC,
+    NK,
+    control_params,
+)
 from asvsim.guidance.laws import (
-    G_ACCEPT,
-    G_BLEND_PSI,
-    G_BLEND_S,
-    G_CT_GAIN,
-    G_ILOS_GAIN,
-    G_LAW,
-    G_LOOKAHEAD,
-    G_SPEED,
-    GUIDANCE_LAWS,
     NG,
     NS,
     S_DONE,
@@ -32,6 +27,7 @@ from asvsim.guidance.laws import (
     S_LN,
     S_PE,
     S_PN,
+    guidance_params,
 )  # fmt: skip
 from asvsim.mission.kernel import (
     NR,
@@ -172,20 +168,8 @@ def build_batch(
         starts[i] = start
         gs[i, S_LN], gs[i, S_LE] = start
         wps.append(wp)
-        g = s.cfg["guidance"]
-        gp[i, G_LAW] = GUIDANCE_LAWS[g["law"]]
-        gp[i, G_LOOKAHEAD] = g["lookahead_m"]
-        gp[i, G_ILOS_GAIN] = g["ilos_gain"]
-        gp[i, G_CT_GAIN] = g["cross_track_gain_per_m"]
-        gp[i, G_BLEND_PSI] = math.radians(g["blend_heading_scale_deg"])
-        gp[i, G_BLEND_S] = g["blend_distance_scale_m"]
-        gp[i, G_ACCEPT] = g["acceptance_radius_m"]
-        gp[i, G_SPEED] = s.speed_mps
-        c = s.cfg["control"]
-        cp[i, C_KP_PSI], cp[i, C_KD_PSI] = c["heading_kp"], c["heading_kd"]
-        cp[i, C_KP_U], cp[i, C_KI_U] = c["speed_kp"], c["speed_ki"]
-        cp[i, C_N_MAX], cp[i, C_I_MAX] = c["max_yaw_moment_Nm"], c["speed_integral_limit_N"]
-        cp[i, C_FF_U], cp[i, C_FF_UU] = -co.X_u, -co.X_uu
+        gp[i] = guidance_params(s.cfg["guidance"], s.speed_mps)
+        cp[i] = control_params(s.cfg["control"], co.X_u, co.X_uu)
         max_steps = max(max_steps, int(math.ceil(s.cfg["scenario"]["max_duration_s"] / dt)))
     wp_arr = np.zeros((n, max(len(w) for w in wps), 2))
     for i, w in enumerate(wps):
