@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.stats import chi2
 
 from asvsim.errors import ScenarioError
@@ -335,3 +337,54 @@ def test_lean_update_matches_filterpy_base_update():
         np.testing.assert_allclose(a.filter.P, b.filter.P, rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(a.filter.K, b.filter.K, rtol=1e-11, atol=1e-12)
         np.testing.assert_allclose(a.filter.y, b.filter.y, atol=1e-15)
+
+
+def test_transition_and_noise_match_van_loan_discretisation():
+    """F and Q agree with the exact discretisation (matrix exponential, Van Loan) to O(dt^3)."""
+    from scipy.linalg import expm
+
+    from asvsim.navigation.ekf import transition_and_noise
+
+    rng = np.random.default_rng(3)
+    x = np.array([1.0, -2.0, 0.7, 0.8, 0.1, 0.05])
+    J = rng.normal(scale=0.3, size=(3, 3))
+    qc = np.array([1e-3, 2e-3, 1e-5, 1e-3, 1e-3, 1e-4])
+    c, s = np.cos(x[2]), np.sin(x[2])
+    A = np.zeros((6, 6))
+    A[0, 2], A[0, 3], A[0, 4] = -x[3] * s - x[4] * c, c, -s
+    A[1, 2], A[1, 3], A[1, 4] = x[3] * c - x[4] * s, s, c
+    A[2, 5] = 1.0
+    A[3:, 3:] = J
+    errs = []
+    for dt in (0.1, 0.05):
+        F, Q = transition_and_noise(x, J, qc, dt)
+        # Van Loan: expm([[-A, Qc], [0, A^T]] dt) = [[., F^-1 Q], [0, F^T]]
+        M = np.zeros((12, 12))
+        M[:6, :6], M[:6, 6:], M[6:, 6:] = -A, np.diag(qc), A.T
+        E = expm(M * dt)
+        F_exact = E[6:, 6:].T
+        Q_exact = F_exact @ E[:6, 6:]
+        errs.append((np.abs(F - F_exact).max(), np.abs(Q - Q_exact).max()))
+        np.testing.assert_allclose(Q, Q.T, atol=1e-18)
+    # third-order local error: halving dt divides the error by about 8
+    assert errs[0][0] / errs[1][0] == pytest.approx(8.0, rel=0.2)
+    assert errs[1][1] < 1e-3 * np.abs(Q_exact).max()
+
+
+@settings(deadline=None)
+@given(st.integers(1, 4), st.integers(0, 2**32 - 1))
+def test_spd_inverse_is_the_inverse(m, seed):
+    from asvsim.navigation.ekf import _spd_inverse
+
+    rng = np.random.default_rng(seed)
+    L = rng.normal(size=(m, m))
+    S = L @ L.T + 0.1 * np.eye(m)
+    np.testing.assert_allclose(_spd_inverse(S) @ S, np.eye(m), atol=1e-8)
+
+
+def test_joseph_update_rejects_indefinite_innovation_covariance():
+    from asvsim.navigation.ekf import joseph_update
+
+    H = np.eye(2, 6)
+    with pytest.raises(np.linalg.LinAlgError, match="positive definite"):
+        joseph_update(np.zeros(6), np.zeros((6, 6)), np.zeros(2), H, -np.eye(2))

@@ -17,7 +17,11 @@ position noise must absorb the current's drift.
 
 Filtering is done by :class:`filterpy.kalman.ExtendedKalmanFilter`: its ``predict`` propagates
 the covariance with our Jacobian and its ``update`` applies each measurement (Joseph form),
-with a wrapped heading residual.
+with a wrapped heading residual. The filter runs once per GNSS epoch (10 Hz, some 37 000 times
+for a one-hour survey), so the small fixed-size algebra around filterpy (the transition matrix
+and process noise of :func:`transition_and_noise`, the Joseph update of :func:`joseph_update`)
+is compiled with numba: in numpy its per-call overhead was most of the survey's run time. Both
+are tested against filterpy's own ``predict`` / ``update``.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
+from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.frames import wrap_angle
@@ -133,8 +138,9 @@ class _Core(ExtendedKalmanFilter):
         """filterpy's EKF update (Joseph form, same attributes set), without its overheads.
 
         The base class inverts S with scipy.linalg.inv and deep-copies z on every call, which
-        costs more than the arithmetic for these 2-4 dimensional measurements. Same result to
-        rounding (tested against the base class). ``z=None`` or a scalar ``R`` defer to it.
+        costs more than the arithmetic for these 2-4 dimensional measurements; the algebra is
+        :func:`joseph_update`. Same result to rounding (tested against the base class).
+        ``z=None`` or a scalar ``R`` defer to it.
         """
         if z is None or R is None or np.isscalar(R):
             super().update(z, HJacobian, Hx, R, args, hx_args, residual)
@@ -143,20 +149,181 @@ class _Core(ExtendedKalmanFilter):
             args = (args,)
         if not isinstance(hx_args, tuple):
             hx_args = (hx_args,)
-        x, P = self.x, self.P
-        H = HJacobian(x, *args)
-        PHT = P @ H.T
-        S = H @ PHT + R
-        SI = np.linalg.inv(S)
-        K = PHT @ SI
-        y = residual(z, Hx(x, *hx_args))
-        self.x = x + K @ y
-        I_KH = self._I - K @ H
-        self.P = I_KH @ P @ I_KH.T + K @ R @ K.T
-        self.S, self.SI, self.K, self.y, self.z = S, SI, K, y, z
+        H = HJacobian(self.x, *args)
+        y = residual(z, Hx(self.x, *hx_args))
+        self.x, self.P, self.S, self.SI, self.K = joseph_update(self.x, self.P, y, H, R)
+        self.y, self.z = y, z
         self._log_likelihood = self._likelihood = self._mahalanobis = None
         self.x_post = self.x
         self.P_post = self.P
+
+
+# Small dense products written as loops: numba's ``@`` goes through BLAS, whose call overhead
+# dominates at these sizes (6 x 6 and below).
+@njit(cache=True, inline="always")
+def _mm(A: NDArray, B: NDArray) -> NDArray:
+    """``A @ B``."""
+    n, k = A.shape
+    m = B.shape[1]
+    out = np.zeros((n, m))
+    for i in range(n):
+        for p in range(k):
+            a = A[i, p]
+            if a != 0.0:
+                for j in range(m):
+                    out[i, j] += a * B[p, j]
+    return out
+
+
+@njit(cache=True, inline="always")
+def _mmt(A: NDArray, B: NDArray) -> NDArray:
+    """``A @ B.T``."""
+    n, k = A.shape
+    m = B.shape[0]
+    out = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            acc = 0.0
+            for p in range(k):
+                acc += A[i, p] * B[j, p]
+            out[i, j] = acc
+    return out
+
+
+@njit(cache=True, inline="always")
+def _spd_inverse(S: NDArray) -> NDArray:
+    """Inverse of a symmetric positive-definite matrix by Cholesky (``S = L L^T``)."""
+    m = S.shape[0]
+    L = np.zeros((m, m))
+    for j in range(m):
+        d = S[j, j]
+        for p in range(j):
+            d -= L[j, p] * L[j, p]
+        if not d > 0.0:
+            raise np.linalg.LinAlgError("innovation covariance is not positive definite")
+        L[j, j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            acc = S[i, j]
+            for p in range(j):
+                acc -= L[i, p] * L[j, p]
+            L[i, j] = acc / L[j, j]
+    Li = np.zeros((m, m))  # L^-1, lower triangular
+    for i in range(m):
+        Li[i, i] = 1.0 / L[i, i]
+        for j in range(i):
+            acc = 0.0
+            for p in range(j, i):
+                acc -= L[i, p] * Li[p, j]
+            Li[i, j] = acc / L[i, i]
+    out = np.empty((m, m))  # S^-1 = L^-T L^-1
+    for i in range(m):
+        for j in range(i, m):
+            acc = 0.0
+            for p in range(j, m):
+                acc += Li[p, i] * Li[p, j]
+            out[i, j] = out[j, i] = acc
+    return out
+
+
+@njit(cache=True)
+def joseph_update(
+    x: NDArray[np.float64],
+    P: NDArray[np.float64],
+    y: NDArray[np.float64],
+    H: NDArray[np.float64],
+    R: NDArray[np.float64],
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
+    """Kalman measurement update in Joseph form.
+
+    ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x+ = x + K y``,
+    ``P+ = (I - K H) P (I - K H)^T + K R K^T`` (symmetric and positive for any gain).
+
+    Parameters
+    ----------
+    x : ndarray, shape (n,)
+        Prior state.
+    P : ndarray, shape (n, n)
+        Prior covariance.
+    y : ndarray, shape (m,)
+        Innovation ``z - h(x)`` (angles already wrapped).
+    H : ndarray, shape (m, n)
+        Measurement Jacobian at ``x``.
+    R : ndarray, shape (m, m)
+        Measurement noise covariance.
+
+    Returns
+    -------
+    x_post, P_post, S, S_inv, K
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If ``S`` is not positive definite.
+    """
+    n = x.shape[0]
+    PHT = _mmt(P, H)
+    S = _mm(H, PHT) + R
+    SI = _spd_inverse(S)
+    K = _mm(PHT, SI)
+    I_KH = -_mm(K, H)
+    for i in range(n):
+        I_KH[i, i] += 1.0
+    P_post = _mmt(_mm(I_KH, P), I_KH) + _mmt(_mm(K, R), K)
+    x_post = x.copy()
+    for i in range(n):
+        for j in range(y.shape[0]):
+            x_post[i] += K[i, j] * y[j]
+    return x_post, P_post, S, SI, K
+
+
+@njit(cache=True)
+def transition_and_noise(
+    x: NDArray[np.float64], J_nu: NDArray[np.float64], qc_diag: NDArray[np.float64], dt: float
+) -> tuple[NDArray, NDArray]:
+    """Discrete transition matrix and process noise of the navigation model over ``dt``.
+
+    With the continuous Jacobian ``A = d f / d x`` of the process model in the module
+    docstring (kinematics in closed form, ``J_nu = d a / d nu`` from the vessel model) and the
+    diagonal continuous noise ``Qc``, to second order in ``dt``::
+
+        F = I + A dt + (A dt)^2 / 2
+        Q = Qc dt + (A Qc + Qc A^T) dt^2 / 2 + A Qc A^T dt^3 / 3
+
+    Parameters
+    ----------
+    x : ndarray, shape (6,)
+        State at the start of the step.
+    J_nu : ndarray, shape (3, 3)
+        Acceleration Jacobian with respect to the body velocities.
+    qc_diag : ndarray, shape (6,)
+        Continuous process-noise PSDs (state units squared per second).
+    dt : float
+        Step, s.
+
+    Returns
+    -------
+    F : ndarray, shape (6, 6)
+    Q : ndarray, shape (6, 6)
+    """
+    c, s = math.cos(x[IDX_PSI]), math.sin(x[IDX_PSI])
+    u, v = x[IDX_U], x[IDX_V]
+    A = np.zeros((N_STATE, N_STATE))
+    A[IDX_N, IDX_PSI] = -u * s - v * c
+    A[IDX_N, IDX_U] = c
+    A[IDX_N, IDX_V] = -s
+    A[IDX_E, IDX_PSI] = u * c - v * s
+    A[IDX_E, IDX_U] = s
+    A[IDX_E, IDX_V] = c
+    A[IDX_PSI, IDX_R] = 1.0
+    A[IDX_U:, IDX_U:] = J_nu
+    Adt = A * dt
+    AQ = A * qc_diag  # A @ diag(qc)
+    F = Adt + 0.5 * _mm(Adt, Adt)
+    Q = (AQ + AQ.T) * (0.5 * dt * dt) + _mmt(AQ, A) * (dt**3 / 3.0)
+    for i in range(N_STATE):
+        F[i, i] += 1.0
+        Q[i, i] += qc_diag[i] * dt
+    return F, Q
 
 
 def _wrapped_residual(index: int) -> Callable[[NDArray, NDArray], NDArray]:
@@ -244,7 +411,6 @@ class NavigationEKF:
         qc[IDX_U:, IDX_U:] = np.diag(q)
         if np.any(np.diag(qc) < 0.0) or not np.all(np.isfinite(qc)):
             raise ValueError("process-noise PSDs must be finite and >= 0")
-        self._qc = qc
         self._qc_diag = np.diag(qc).copy()
         off = np.asarray(antenna_offset_m, float).reshape(3)
         self._ant_x, self._ant_y = float(off[0]), float(off[1])
@@ -265,9 +431,6 @@ class NavigationEKF:
         self._H_joint[4][3, IDX_R] = 1.0
         r_all = np.concatenate([g**2, [float(heading_std_rad) ** 2, float(yaw_rate_std_radps) ** 2]])
         self._R_joint = {3: np.diag(r_all[:3]), 4: np.diag(r_all)}
-        self._A = np.zeros((N_STATE, N_STATE))  # continuous Jacobian buffer
-        self._A[IDX_PSI, IDX_R] = 1.0
-        self._eye = np.eye(N_STATE)
 
         self._kf = _Core()
         x = np.asarray(x0, float).reshape(N_STATE).copy()
@@ -331,26 +494,13 @@ class NavigationEKF:
         x = kf.x
         tau = np.asarray(tau, float)
         nu = x[IDX_U:]
-        c, s = math.cos(x[IDX_PSI]), math.sin(x[IDX_PSI])
-        u, v = x[IDX_U], x[IDX_V]
-        A = self._A
-        A[IDX_N, IDX_PSI] = -u * s - v * c
-        A[IDX_N, IDX_U] = c
-        A[IDX_N, IDX_V] = -s
-        A[IDX_E, IDX_PSI] = u * c - v * s
-        A[IDX_E, IDX_U] = s
-        A[IDX_E, IDX_V] = c
         a0 = self._accel_fn(nu, tau)
-        A[IDX_U:, IDX_U:] = (
+        J = (
             finite_difference_jacobian(self._accel_fn, nu, tau, a0)
             if self._jac_fn is None
             else self._jac_fn(nu, tau)
         )
-        # second-order transition matrix and the matching discretised process noise
-        Adt = A * dt
-        AQ = A * self._qc_diag  # A @ diag(qc)
-        kf.F = self._eye + Adt + 0.5 * (Adt @ Adt)
-        kf.Q = self._qc * dt + (AQ + AQ.T) * (0.5 * dt * dt) + (AQ @ A.T) * (dt**3 / 3.0)
+        kf.F, kf.Q = transition_and_noise(x, np.asarray(J, float), self._qc_diag, dt)
         x_next = self._step(x, _deriv(x, tau, self._accel_fn, a0), tau, dt, self._accel_fn)
         x_next[IDX_PSI] = (x_next[IDX_PSI] + math.pi) % (2.0 * math.pi) - math.pi
         kf.next_x = x_next
