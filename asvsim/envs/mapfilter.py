@@ -77,15 +77,21 @@ def local_update(
     ic = int(math.floor(fi + 0.5))
     jc = int(math.floor(fj + 0.5))
     inv2l2 = 0.5 / (corr_len * corr_len)
+    j_lo, j_hi = max(jc - radius, 0), min(jc + radius + 1, nx)
+    # the squared-exponential correlation is separable: rho = rho_n(i) rho_e(j)
+    rho_e = np.empty(max(j_hi - j_lo, 0))
+    for j in range(j_lo, j_hi):
+        de = (j + 0.5) * cell + e0 - pe
+        rho_e[j - j_lo] = math.exp(-de * de * inv2l2)
     d_var = 0.0
     d_se = 0.0
     for i in range(max(ic - radius, 0), min(ic + radius + 1, ny)):
         dn = (i + 0.5) * cell + n0 - pn
-        for j in range(max(jc - radius, 0), min(jc + radius + 1, nx)):
+        rho_n = math.exp(-dn * dn * inv2l2)
+        for j in range(j_lo, j_hi):
             if water[i, j] == 0:
                 continue
-            de = (j + 0.5) * cell + e0 - pe
-            rho = math.exp(-(dn * dn + de * de) * inv2l2)
+            rho = rho_n * rho_e[j - j_lo]
             if rho < rho_min:
                 continue
             p = var[i, j]
@@ -116,15 +122,17 @@ def write_patch(mean, var, water, n0, e0, cell, pn, pe, half, sigma_p, mean_clip
     ic = int(math.floor(fi + 0.5))
     jc = int(math.floor(fj + 0.5))
     w = 2 * half + 1
+    inv_sigma = 1.0 / sigma_p
     k = offset
     k2 = offset + w * w
     for a in range(w):
         i = ic - half + a
+        row_in = 0 <= i < ny
         for b in range(w):
             j = jc - half + b
-            if 0 <= i < ny and 0 <= j < nx and water[i, j] != 0:
-                out[k] = min(max(mean[i, j] / sigma_p, -mean_clip), mean_clip)
-                out[k2] = math.sqrt(var[i, j]) / sigma_p
+            if row_in and 0 <= j < nx and water[i, j] != 0:
+                out[k] = min(max(mean[i, j] * inv_sigma, -mean_clip), mean_clip)
+                out[k2] = math.sqrt(var[i, j]) * inv_sigma
             else:
                 out[k] = 0.0
                 out[k2] = -1.0

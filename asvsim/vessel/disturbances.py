@@ -220,6 +220,8 @@ def _harmonic(t, comps, n):
 def current_velocity(t, sc, current):
     """Current velocity (north, east) in m/s at time ``t`` (direction of flow)."""
     speed, direction = sc[E_CUR_SPEED], sc[E_CUR_DIR]
+    if speed == 0.0:  # still water (no trigonometry)
+        return 0.0, 0.0
     if current.shape[0] > 0:
         shape = _harmonic(t, current, current.shape[0])  # slow variation of unit RMS * sqrt 2
         speed *= 1.0 + sc[E_CUR_VAR] * shape
@@ -230,6 +232,8 @@ def current_velocity(t, sc, current):
 @njit(cache=True)
 def wind_velocity(t, sc, gusts):
     """Wind velocity (north, east) in m/s the air moves toward, at time ``t``."""
+    if sc[E_WIND_SPEED] == 0.0:  # calm air: gusts are drawn only with a mean wind
+        return 0.0, 0.0
     speed = sc[E_WIND_SPEED] + _harmonic(t, gusts, gusts.shape[0])
     toward = sc[E_WIND_DIR] + math.pi
     return speed * math.cos(toward), speed * math.sin(toward)
