@@ -49,10 +49,12 @@ from asvsim.control.design import (
     design_guidance,
     design_path_following,
     identify_nomoto,
+    radius_for_position_noise,
     radius_for_saturation,
 )
 from asvsim.errors import AsvsimError
 from asvsim.io import atomic_open, write_json
+from asvsim.mission.navigation_loop import navigation_params
 from asvsim.mission.runner import uses_navigation
 from asvsim.mission.scenario import Scenario
 from asvsim.mission.schema import SCHEMA
@@ -325,16 +327,29 @@ class Evaluator:
 
 
 def design_for_scenario(
-    scenario: Scenario, saturation_heading_error_deg: float = SATURATION_HEADING_ERROR_DEG
+    scenario: Scenario,
+    saturation_heading_error_deg: float = SATURATION_HEADING_ERROR_DEG,
+    navigation: str = "scenario",
 ) -> tuple[dict[str, float], NomotoModel, Any]:
     """Model-based starting point: identified Nomoto model -> path-following poles -> guidance.
 
     The vessel's Nomoto model is identified at the mission speed; the heading PD gains and the
     cross-track gain come from the path-following pole placement
     (:func:`~asvsim.control.design.design_path_following`) with the Butterworth radius whose
-    K_p saturates the scenario's yaw-moment limit at ``saturation_heading_error_deg``; the
-    blended law's heading scale is widened for the crab angle of the scenario's strongest
-    current (mean speed times 1 + its variation).
+    K_p saturates the scenario's yaw-moment limit at ``saturation_heading_error_deg``, lowered
+    when guidance runs on the navigation estimate to the radius whose cross-track feedback
+    meets three standard deviations of GNSS position noise without saturating
+    (:func:`~asvsim.control.design.radius_for_position_noise`); the blended law's heading scale
+    is widened for the crab angle of the scenario's strongest current (mean speed times
+    1 + its variation).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    saturation_heading_error_deg : float
+        Heading error at which K_p alone reaches the yaw-moment limit, deg.
+    navigation : {"scenario", "perfect"}
+        The loop the design is for (as in :func:`tune`): ``perfect`` ignores the position noise.
 
     Returns
     -------
@@ -344,9 +359,12 @@ def design_for_scenario(
     vessel = scenario.vessel_params()
     U = scenario.speed_mps
     nomoto = identify_nomoto(vessel, speed_mps=U)
-    radius = radius_for_saturation(
-        nomoto, scenario.cfg["control"]["max_yaw_moment_Nm"], saturation_heading_error_deg
-    )
+    max_moment = scenario.cfg["control"]["max_yaw_moment_Nm"]
+    radius = radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg)
+    if navigation == "scenario" and uses_navigation(scenario):
+        _, _, gnss = navigation_params(scenario, scenario.seed)
+        sigma = float(np.sqrt(np.mean(np.square(gnss.noise_m))))
+        radius = min(radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
     gains = design_path_following(nomoto, U, radius)
     env = scenario.cfg["environment"]
     crab = crab_angle_rad(env["current_speed_mps"] * (1.0 + env["current_variation"]), U)
@@ -521,7 +539,7 @@ def tune(
         raise TuningError(f"--navigation {navigation!r}: allowed {', '.join(NAVIGATION_MODES)}")
     rng = np.random.default_rng(0) if rng is None else rng
     seeds = [scenario.seed + j for j in range(n_seeds)]
-    designed, nomoto, gains = design_for_scenario(scenario)
+    designed, nomoto, gains = design_for_scenario(scenario, navigation=navigation)
     space = search_space(scenario, designed)
     default = {p.key: float(_cfg_value(scenario, p.key)) for p in space}
     designed = {p.key: min(max(float(designed.get(p.key, default[p.key])), p.lo), p.hi) for p in space}

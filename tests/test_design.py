@@ -5,7 +5,7 @@ import math
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from asvsim.control import design as d
@@ -161,3 +161,24 @@ def test_blend_scale_keeps_crabbing_out_of_pure_pursuit():
     w = 1 - math.exp(-((math.degrees(crab) / sigma) ** 2))
     assert w == pytest.approx(d.CRAB_LOS_WEIGHT)
     assert d.blend_heading_scale_deg(0.0, 20.0) == 20.0
+
+
+@settings(deadline=None, max_examples=25)
+@given(
+    st.floats(1e-3, 5e-2),
+    st.floats(0.5, 8.0),
+    st.floats(0.3, 2.0),
+    st.floats(50.0, 800.0),
+    st.floats(0.05, 2.0),
+    st.floats(1.0, 5.0),
+)
+def test_noise_radius_puts_the_position_noise_moment_at_the_limit(K, T, U, n_max, sigma, n_sigma):
+    """At the noise radius the designed loop gain on d_e, K_p k, maps n_sigma sigma to N_max."""
+    nom = d.NomotoModel(K=K, T=T)
+    w = d.radius_for_position_noise(nom, U, n_max, sigma, n_sigma)
+    assume(2 * w * T > 1.0 + 1e-6)  # else the pattern needs a negative kd (tested above)
+    g = d.design_path_following(nom, U, w)
+    assert g.kp * g.cross_track_gain_per_m * n_sigma * sigma == pytest.approx(n_max, rel=1e-6)
+    # more noise -> a slower loop; no noise -> no limit
+    assert d.radius_for_position_noise(nom, U, n_max, 2 * sigma, n_sigma) < w
+    assert d.radius_for_position_noise(nom, U, n_max, 0.0, n_sigma) == math.inf

@@ -165,3 +165,24 @@ def test_cli_help_names_every_registered_choice():
     assert all(name in cmd.OBJECTIVE_HELP for name in tu.OBJECTIVES)
     assert all(name in cmd.METHOD_HELP for name in tu.OPTIMISERS)
     assert all(name in cmd.NAVIGATION_HELP for name in NAVIGATION_MODES)
+
+
+def test_design_with_the_ekf_in_the_loop_respects_the_gnss_noise():
+    """With guidance on the estimate, the designed loop gain on the cross-track error meets
+    three GNSS standard deviations within the yaw-moment limit; on perfect navigation the
+    saturation radius alone sets the design (a faster loop)."""
+    from asvsim.control.design import NOISE_SIGMAS
+    from asvsim.mission.navigation_loop import navigation_params
+
+    s = Scenario.load(ROOT / "scenarios" / "field_disturbed.toml")
+    over, _, gains = tu.design_for_scenario(s)
+    _, _, perfect = tu.design_for_scenario(s, navigation="perfect")
+    assert gains.radius_radps < perfect.radius_radps
+    sigma = float(np.sqrt(np.mean(np.square(navigation_params(s, s.seed)[2].noise_m))))
+    moment = over["control.heading_kp"] * over["guidance.cross_track_gain_per_m"] * NOISE_SIGMAS * sigma
+    assert moment == pytest.approx(s.cfg["control"]["max_yaw_moment_Nm"], rel=1e-6)
+    # the short fixture has no sensors: the noise limit does not apply
+    _, _, g_short = tu.design_for_scenario(
+        Scenario.from_dict({k: v for k, v in s.raw.items() if k != "world"}, s.base_dir, s.where)
+    )
+    assert g_short.radius_radps == pytest.approx(perfect.radius_radps)

@@ -80,6 +80,7 @@ ZIGZAG_DEG = 10.0
 DEFAULT_DAMPING_RATIO = 0.9
 SATURATION_HEADING_ERROR_DEG = 15.0  # heading error at which K_p alone reaches the moment limit
 CRAB_LOS_WEIGHT = 0.05  # largest LOS weight of the blended law while steadily crabbing
+NOISE_SIGMAS = 3.0  # position-noise excursion (in std) the cross-track feedback may meet unsaturated
 ANALYSIS_STEP_DEG = 10.0
 PADE_ORDER = 2
 
@@ -786,6 +787,47 @@ def radius_for_saturation(
     """Butterworth radius whose K_p = 2 w^2 / b reaches the moment limit at the given heading error."""
     kp = max_yaw_moment_Nm / math.radians(saturation_heading_error_deg)
     return math.sqrt(nomoto.b * kp / 2.0)
+
+
+def radius_for_position_noise(
+    nomoto: NomotoModel,
+    speed_mps: float,
+    max_yaw_moment_Nm: float,
+    position_std_m: float,
+    n_sigma: float = NOISE_SIGMAS,
+) -> float:
+    """Butterworth radius whose cross-track feedback meets ``n_sigma`` of position noise unsaturated.
+
+    Guidance and control run on the navigation estimate, so a cross-track estimate error
+    d_hat enters the yaw moment through the loop gain on d_e, ``K_p k``; with the Butterworth
+    gains of :func:`design_path_following` that gain is ``K_p k = w^3 / (b U)``. Asking that an
+    error of ``n_sigma`` position standard deviations alone stays within the moment limit,
+    ``(w^3 / (b U)) n_sigma sigma_d <= N_max``, gives ``w = (N_max b U / (n_sigma sigma_d))^(1/3)``.
+    Faster loops turn the estimate's noise into thruster work (and into true cross-track
+    error) instead of path following.
+
+    Parameters
+    ----------
+    nomoto : NomotoModel
+        Identified yaw model (its ``b = K / T``).
+    speed_mps : float
+        Mission speed U, m/s.
+    max_yaw_moment_Nm : float
+        The controller's yaw-moment limit, N m.
+    position_std_m : float
+        Standard deviation of the horizontal position the guidance reads, m (the GNSS fix
+        noise is the conservative choice: the filtered estimate is no worse).
+    n_sigma : float
+        Excursion, in standard deviations, that must not saturate the moment.
+
+    Returns
+    -------
+    float
+        Radius w, rad/s (``inf`` for a noise-free position).
+    """
+    if not position_std_m > 0:
+        return math.inf
+    return (max_yaw_moment_Nm * nomoto.b * speed_mps / (n_sigma * position_std_m)) ** (1.0 / 3.0)
 
 
 def crab_angle_rad(current_speed_mps: float, speed_mps: float) -> float:
