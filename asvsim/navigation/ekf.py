@@ -158,7 +158,7 @@ class _Core(ExtendedKalmanFilter):
         self.P_post = self.P
 
 
-# Small dense products written as loops: numba's ``@`` goes through BLAS, whose call overhead
+# Small dense products written as a loop: numba's ``@`` goes through BLAS, whose call overhead
 # dominates at these sizes (6 x 6 and below).
 @njit(cache=True, inline="always")
 def _mm(A: NDArray, B: NDArray) -> NDArray:
@@ -172,21 +172,6 @@ def _mm(A: NDArray, B: NDArray) -> NDArray:
             if a != 0.0:
                 for j in range(m):
                     out[i, j] += a * B[p, j]
-    return out
-
-
-@njit(cache=True, inline="always")
-def _mmt(A: NDArray, B: NDArray) -> NDArray:
-    """``A @ B.T``."""
-    n, k = A.shape
-    m = B.shape[0]
-    out = np.empty((n, m))
-    for i in range(n):
-        for j in range(m):
-            acc = 0.0
-            for p in range(k):
-                acc += A[i, p] * B[j, p]
-            out[i, j] = acc
     return out
 
 
@@ -261,14 +246,14 @@ def joseph_update(
         If ``S`` is not positive definite.
     """
     n = x.shape[0]
-    PHT = _mmt(P, H)
+    PHT = _mm(P, H.T)
     S = _mm(H, PHT) + R
     SI = _spd_inverse(S)
     K = _mm(PHT, SI)
     I_KH = -_mm(K, H)
     for i in range(n):
         I_KH[i, i] += 1.0
-    P_post = _mmt(_mm(I_KH, P), I_KH) + _mmt(_mm(K, R), K)
+    P_post = _mm(_mm(I_KH, P), I_KH.T) + _mm(_mm(K, R), K.T)
     x_post = x.copy()
     for i in range(n):
         for j in range(y.shape[0]):
@@ -319,7 +304,7 @@ def transition_and_noise(
     Adt = A * dt
     AQ = A * qc_diag  # A @ diag(qc)
     F = Adt + 0.5 * _mm(Adt, Adt)
-    Q = (AQ + AQ.T) * (0.5 * dt * dt) + _mmt(AQ, A) * (dt**3 / 3.0)
+    Q = (AQ + AQ.T) * (0.5 * dt * dt) + _mm(AQ, A.T) * (dt**3 / 3.0)
     for i in range(N_STATE):
         F[i, i] += 1.0
         Q[i, i] += qc_diag[i] * dt
