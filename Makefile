@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint format clean
+.PHONY: demo test test-slow bench lint format clean clean-cache
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PY_SYS) -m venv $(VENV)
@@ -32,5 +32,8 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format asvsim tests benchmarks
 	$(VENV)/bin/ruff check --fix asvsim tests benchmarks
 
-clean:
+clean-cache:
+	find asvsim -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-cache
 	rm -rf $(VENV) out build *.egg-info .pytest_cache
