@@ -114,7 +114,7 @@ def test_gp_recovers_function_and_hyperparameters():
     ell, s, sn = 45.0, 12.0, 1.5
     f = gp_draw(rng, X, ell, s)
     y = 300.0 + f + sn * rng.standard_normal(len(X))
-    g = GPGridder(thin_cell_fraction=None).fit(X, y)
+    g = GPGridder(kernel="se", thin_cell_fraction=None).fit(X, y)
     assert g.length_scale_m_ == pytest.approx(ell, rel=0.2)
     assert g.signal_std_nT_ == pytest.approx(s, rel=0.35)
     assert g.noise_std_nT_ == pytest.approx(sn, rel=0.12)
@@ -122,7 +122,7 @@ def test_gp_recovers_function_and_hyperparameters():
     m = g.predict(X)
     assert np.sqrt(np.mean((m - 300.0 - f) ** 2)) < 0.5 * sn
     # with learning switched off the fixed values are kept
-    h = GPGridder(ell, s, sn, thin_cell_fraction=None).fit(X, y)
+    h = GPGridder(ell, s, sn, thin_cell_fraction=None, kernel="se").fit(X, y)
     assert (h.length_scale_m_, h.signal_std_nT_, h.noise_std_nT_) == pytest.approx((ell, s, sn))
 
 
@@ -132,7 +132,7 @@ def test_gp_std_shrinks_at_samples_and_grows_away():
         + np.repeat(np.arange(3), 4)[:, None] * 0.1
     )
     y = np.arange(12.0)
-    g = GPGridder(20.0, 5.0, 0.5, mean=0.0, thin_cell_fraction=None).fit(X, y)
+    g = GPGridder(20.0, 5.0, 0.5, mean=0.0, thin_cell_fraction=None, kernel="se").fit(X, y)
     q = np.array([[0.0, 0.0], [5.0, 5.0], [40.0, 40.0], [500.0, 500.0]])
     _m, sd = g.predict(q, return_std=True)
     assert sd[0] < sd[1] < sd[2] < sd[3]
@@ -145,7 +145,14 @@ def test_tiles_agree_with_exact():
     X = rng.uniform(0, 600, (1500, 2))
     f = gp_draw(rng, X, 25.0, 10.0)
     y = f + rng.standard_normal(len(X))
-    kw = dict(length_scale_m=25.0, signal_std_nT=10.0, noise_std_nT=1.0, mean=0.0, thin_cell_fraction=None)
+    kw = dict(
+        length_scale_m=25.0,
+        signal_std_nT=10.0,
+        noise_std_nT=1.0,
+        mean=0.0,
+        thin_cell_fraction=None,
+        kernel="se",
+    )
     ge = GPGridder(scheme="exact", **kw).fit(X, y)
     gt = GPGridder(scheme="tiles", tile_max_samples=700, **kw).fit(X, y)
     assert ge.scheme_ == "exact" and gt.scheme_ == "tiles" and gt.n_tiles_ > 4 and gt.n_capped_tiles_ == 0
@@ -162,9 +169,9 @@ def test_tiles_agree_with_exact():
 def test_tiles_cap_the_exact_size():
     rng = np.random.default_rng(2)
     X = rng.uniform(0, 200, (900, 2))
-    g = GPGridder(10.0, 1.0, 0.1, thin_cell_fraction=None, max_exact=300, tile_max_samples=200).fit(
-        X, np.sin(X[:, 0] / 20)
-    )
+    g = GPGridder(
+        10.0, 1.0, 0.1, kernel="se", thin_cell_fraction=None, max_exact=300, tile_max_samples=200
+    ).fit(X, np.sin(X[:, 0] / 20))
     assert g.scheme_ == "tiles"
     assert max(gp.X.shape[0] for gp in g._gps) <= 200
 
@@ -178,7 +185,7 @@ def test_coverage_on_data_from_the_prior():
         q = np.column_stack([gx.ravel(), gy.ravel()])
         f = gp_draw(rng, np.vstack([xy, q]), 30.0, 10.0)
         y = f[: len(xy)] + rng.standard_normal(len(xy))
-        m, sd = GPGridder(rng=rng).fit(xy, y).predict(q, return_std=True)
+        m, sd = GPGridder(kernel="se", rng=rng).fit(xy, y).predict(q, return_std=True)
         for k in covs:
             covs[k].append(np.mean(np.abs(m - f[len(xy) :]) <= Z[k] * sd))
     assert 0.92 <= np.mean(covs["95"]) <= 0.98
@@ -199,7 +206,7 @@ def test_two_components_recover_two_known_length_scales():
     X = rng.uniform(0, 200, (900, 2))
     f = gp2_draw(rng, X, [(6.0, 5.0), (50.0, 12.0)])
     y = 100.0 + f + 0.5 * rng.standard_normal(len(X))
-    g = GPGridder(thin_cell_fraction=None, rng=0).fit(X, y)
+    g = GPGridder(kernel="se", thin_cell_fraction=None, rng=0).fit(X, y)
     assert g.n_components_ == 2
     assert g.length_scales_m_[0] == pytest.approx(6.0, rel=0.15)
     assert g.length_scales_m_[1] == pytest.approx(50.0, rel=0.35)
@@ -208,7 +215,7 @@ def test_two_components_recover_two_known_length_scales():
     # the documented summaries: dominant length scale, combined prior std
     assert g.length_scale_m_ == g.length_scales_m_[int(np.argmax(g.signal_stds_nT_))]
     assert g.signal_std_nT_ == pytest.approx(np.hypot(*g.signal_stds_nT_))
-    one = GPGridder(thin_cell_fraction=None, rng=0, components=1).fit(X, y)
+    one = GPGridder(kernel="se", thin_cell_fraction=None, rng=0, components=1).fit(X, y)
     assert one.n_components_ == 1 and one.log_marginal_likelihood_ < g.log_marginal_likelihood_ - 20
     d = g.to_dict()
     assert d["n_components"] == 2 and len(d["length_scales_m"]) == 2
@@ -224,8 +231,8 @@ def test_one_scale_data_keep_one_component():
     rng = np.random.default_rng(11)
     X = rng.uniform(0, 400, (600, 2))
     y = gp_draw(rng, X, 45.0, 12.0) + 1.5 * rng.standard_normal(len(X))
-    g = GPGridder(thin_cell_fraction=None).fit(X, y)
-    h = GPGridder(thin_cell_fraction=None, components=1).fit(X, y)
+    g = GPGridder(kernel="se", thin_cell_fraction=None).fit(X, y)
+    h = GPGridder(kernel="se", thin_cell_fraction=None, components=1).fit(X, y)
     assert g.n_components_ == 1
     assert g.length_scales_m_ == pytest.approx(h.length_scales_m_, rel=1e-9)
     assert np.allclose(g.predict(X[:20]), h.predict(X[:20]))
@@ -290,7 +297,7 @@ def test_two_component_coverage_on_data_from_the_prior():
         q = np.column_stack([gx.ravel(), gy.ravel()])
         f = gp2_draw(rng, np.vstack([xy, q]), [(8.0, 4.0), (50.0, 10.0)])
         y = f[: len(xy)] + 0.5 * rng.standard_normal(len(xy))
-        g = GPGridder(rng=rng).fit(xy, y)
+        g = GPGridder(kernel="se", rng=rng).fit(xy, y)
         assert g.n_components_ == 2
         m, sd = g.predict(q, return_std=True)
         for k in covs:
@@ -305,7 +312,7 @@ def test_two_component_tiles_agree_with_exact():
     xy, _ = lawnmower(400, 400, 20, 2.0)
     y = gp2_draw(rng, xy[::2], [(6.0, 3.0), (60.0, 10.0)])
     y = np.interp(np.arange(len(xy)), np.arange(0, len(xy), 2), y) + 0.3 * rng.standard_normal(len(xy))
-    kw = dict(length_scale_m=(6.0, 60.0), signal_std_nT=(3.0, 10.0), noise_std_nT=0.3, mean=0.0)
+    kw = dict(length_scale_m=(6.0, 60.0), signal_std_nT=(3.0, 10.0), noise_std_nT=0.3, mean=0.0, kernel="se")
     ge = GPGridder(scheme="exact", **kw).fit(xy, y)
     gt = GPGridder(scheme="tiles", tile_max_samples=800, **kw).fit(xy, y)
     assert gt.scheme_ == "tiles" and gt.n_tiles_ > 4

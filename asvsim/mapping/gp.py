@@ -59,6 +59,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 from asvsim.errors import MappingError
+from asvsim.mapping.effects import Effects
 
 #: Fewest samples a GP fit accepts.
 MIN_SAMPLES = 10
@@ -85,6 +86,9 @@ MAX_ITER = 60
 MIN_SCALE_RATIO = 2.0
 #: Smallest share of the signal variance a kept second component may have.
 MIN_COMPONENT_FRACTION = 1e-3
+#: Random-effect variances (standardised units): start of the search and bounds.
+EFFECT_VAR_INIT = 0.1
+EFFECT_VAR_BOUNDS = (1e-6, 10.0)
 
 
 def blas_threads(n: int | None) -> contextlib.AbstractContextManager:
@@ -130,8 +134,13 @@ def check_samples(xy: ArrayLike, values: ArrayLike, min_samples: int) -> tuple[N
     return a, v
 
 
-def thin_by_cells(xy: NDArray, values: NDArray, cell_m: float) -> tuple[NDArray, NDArray, NDArray]:
+def thin_by_cells(
+    xy: NDArray, values: NDArray, cell_m: float, extra: NDArray | None = None
+) -> tuple[NDArray, ...]:
     """Average samples inside square cells of side ``cell_m``.
+
+    With ``extra`` (n, p) columns (a random-effects design), their cell means are returned
+    fourth: for a model linear in them the cell average stays exact.
 
     Returns
     -------
@@ -143,7 +152,8 @@ def thin_by_cells(xy: NDArray, values: NDArray, cell_m: float) -> tuple[NDArray,
         Samples per cell.
     """
     if not cell_m or cell_m <= 0:
-        return xy, values, np.ones(len(values))
+        out = (xy, values, np.ones(len(values)))
+        return out if extra is None else (*out, extra)
     key = np.floor((xy - xy.min(0)) / cell_m).astype(np.int64)
     _u, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     inv = inv.ravel()
@@ -151,25 +161,63 @@ def thin_by_cells(xy: NDArray, values: NDArray, cell_m: float) -> tuple[NDArray,
     sx = np.bincount(inv, xy[:, 0], k)
     sy = np.bincount(inv, xy[:, 1], k)
     sv = np.bincount(inv, values, k)
-    return np.column_stack([sx / cnt, sy / cnt]), sv / cnt, cnt.astype(float)
+    out = (np.column_stack([sx / cnt, sy / cnt]), sv / cnt, cnt.astype(float))
+    if extra is None:
+        return out
+    he = np.column_stack([np.bincount(inv, extra[:, j], k) for j in range(extra.shape[1])])
+    return (*out, he.reshape(k, extra.shape[1]) / cnt[:, None])
 
 
-def _se(sqdist: NDArray, s2: float, ell: float) -> NDArray:
-    """Squared-exponential kernel; values below ``KERNEL_FLOOR`` are set to zero so no
-    subnormal numbers reach BLAS (they slow a Cholesky down a hundredfold)."""
-    k = np.exp(-0.5 / ell**2 * sqdist)
+#: Correlation families of the kernel components: squared exponential and Matern 3/2, 5/2.
+KERNELS = ("se", "matern32", "matern52")
+#: Families compared by marginal likelihood when the kernel is "auto".
+AUTO_KERNELS = ("se", "matern32")
+
+
+def _corr(sqdist: NDArray, ell: float, kind: str) -> NDArray:
+    """Unit-variance correlation of one component at squared distances ``sqdist``."""
+    if kind == "se":
+        return np.exp(-0.5 / ell**2 * sqdist)
+    if kind == "matern32":
+        a = np.sqrt(3.0 * sqdist) / ell
+        return (1.0 + a) * np.exp(-a)
+    a = np.sqrt(5.0 * sqdist) / ell
+    return (1.0 + a + a * a / 3.0) * np.exp(-a)
+
+
+def _dcorr_dlogell(sqdist: NDArray, ell: float, kind: str) -> NDArray:
+    """Derivative of :func:`_corr` with respect to ``log ell``."""
+    if kind == "se":
+        return np.exp(-0.5 / ell**2 * sqdist) * sqdist / ell**2
+    if kind == "matern32":
+        a = np.sqrt(3.0 * sqdist) / ell
+        return a * a * np.exp(-a)
+    a = np.sqrt(5.0 * sqdist) / ell
+    return a * a / 3.0 * (1.0 + a) * np.exp(-a)
+
+
+def _se(sqdist: NDArray, s2: float, ell: float, kind: str = "se") -> NDArray:
+    """One kernel component ``s2 * corr(d)``; values below ``KERNEL_FLOOR`` are set to zero
+    so no subnormal numbers reach BLAS (they slow a Cholesky down a hundredfold)."""
+    k = _corr(sqdist, ell, kind)
     k[k < KERNEL_FLOOR] = 0.0
     k *= s2
     return k
 
 
-def _kernel(sqdist: NDArray, s2s: tuple[float, ...], ells: tuple[float, ...]) -> NDArray:
-    """Sum of squared-exponential components ``sum_k s2s[k] exp(-d^2 / (2 ells[k]^2))``
-    (exactly :func:`_se` for one component)."""
-    k = _se(sqdist, s2s[0], ells[0])
+def _kernel(sqdist: NDArray, s2s: tuple[float, ...], ells: tuple[float, ...], kind: str = "se") -> NDArray:
+    """Sum of components ``sum_k s2s[k] corr_kind(d; ells[k])`` (exactly :func:`_se` for one)."""
+    k = _se(sqdist, s2s[0], ells[0], kind)
     for s2, ell in zip(s2s[1:], ells[1:], strict=True):
-        k += _se(sqdist, s2, ell)
+        k += _se(sqdist, s2, ell, kind)
     return k
+
+
+def _effects_cov(H: NDArray | None, col_var: NDArray | None) -> NDArray | float:
+    """Covariance ``H diag(col_var) H^T`` of the random effects (0 without effects)."""
+    if H is None or H.shape[1] == 0:
+        return 0.0
+    return (H * col_var) @ H.T
 
 
 def _neg_log_ml(
@@ -180,26 +228,38 @@ def _neg_log_ml(
     y: NDArray,
     grad: bool,
     noise_w: NDArray | None = None,
+    kind: str = "se",
+    effects: tuple[NDArray, NDArray] | None = None,
 ) -> tuple[float, NDArray] | float:
     """Negative log marginal likelihood with the constant mean profiled out (GLS).
 
     The full parameter vector is ``(log s_1^2, log l_1, ..., log s_C^2, log l_C,
     log sigma_n^2)`` for C squared-exponential components (standardised units); theta holds
-    its free entries. ``noise_w`` scales the noise variance per sample (1 / count for cell
-    averages).
+    its free entries, followed by ``log v_g`` for each variance group g of the random
+    effects ``effects = (H, column_group)`` (see :class:`asvsim.mapping.effects.Effects`).
+    ``noise_w`` scales the noise variance per sample (1 / count for cell averages); ``kind``
+    is the correlation family (:data:`KERNELS`).
     """
     w = np.ones(y.size) if noise_w is None else noise_w
     p = fixed.copy()
     p[free] = theta
-    c = (p.size - 1) // 2
+    n_groups = 0 if effects is None else int(effects[1].max()) + 1 if effects[1].size else 0
+    c = (p.size - 1 - n_groups) // 2
     s2s = tuple(np.exp(p[0 : 2 * c : 2]))
     ells = tuple(np.exp(p[1 : 2 * c : 2]))
-    n2 = np.exp(p[-1])
+    n2 = np.exp(p[2 * c])
+    ev = np.exp(p[2 * c + 1 :])
     s2_tot = float(sum(s2s))
     n = y.size
-    parts = [_se(D2, s2, ell) for s2, ell in zip(s2s, ells, strict=True)]
+    parts = [_se(D2, s2, ell, kind) for s2, ell in zip(s2s, ells, strict=True)]
     Kf = parts[0] if c == 1 else sum(parts[1:], parts[0].copy())
+    eparts = []
+    if n_groups:
+        H, cg = effects
+        eparts = [_effects_cov(H[:, cg == g], np.full(int((cg == g).sum()), ev[g])) for g in range(n_groups)]
     K = Kf.copy()
+    for E in eparts:
+        K += E
     K.flat[:: n + 1] += n2 * w + JITTER * s2_tot
     try:
         L = cholesky(K, lower=True, check_finite=False)
@@ -226,9 +286,10 @@ def _neg_log_ml(
         return alpha @ (A @ alpha) - (2.0 * np.einsum("ij,ij->", low, A) - diag_inv @ np.diag(A))
 
     g = []
-    for A1, ell in zip(parts, ells, strict=True):
-        g += [tr_w(A1), tr_w(A1 * D2) / ell**2]
+    for A1, s2, ell in zip(parts, s2s, ells, strict=True):
+        g += [tr_w(A1), tr_w(s2 * _dcorr_dlogell(D2, ell, kind))]
     g.append(n2 * ((alpha * alpha) @ w - diag_inv @ w))
+    g += [tr_w(E) for E in eparts]
     g = -0.5 * np.array(g)
     return float(nll), g[free]
 
@@ -241,7 +302,10 @@ class _ExactGP:
     re-estimated by GLS on these samples (a shift ``delta`` with variance ``mu_var``);
     otherwise ``mu_var`` is the given variance of the prior mean. Either way the predictive
     variance includes the mean's uncertainty, ``(1 - k^T K^-1 1)^2 mu_var`` (universal
-    kriging with a constant trend).
+    kriging with a constant trend). ``H`` (rows of the random-effects design, one per
+    sample) with column prior variances ``h_var`` adds ``H diag(h_var) H^T`` to the
+    covariance of the samples only: the effects are errors of the samples, not part of the
+    field predicted.
     """
 
     X: NDArray
@@ -250,6 +314,9 @@ class _ExactGP:
     s2s: tuple[float, ...]
     ells: tuple[float, ...]
     far: float
+    kind: str = "se"
+    H: NDArray | None = field(default=None, repr=False)
+    h_var: NDArray | None = field(default=None, repr=False)
     mu_var: float = 0.0
     n_coarse: int = 0
     estimate_shift: bool = False
@@ -265,7 +332,8 @@ class _ExactGP:
         return float(sum(self.s2s))
 
     def factor(self) -> NDArray:
-        K = _kernel(cdist(self.X, self.X, "sqeuclidean"), self.s2s, self.ells)
+        K = _kernel(cdist(self.X, self.X, "sqeuclidean"), self.s2s, self.ells, self.kind)
+        K += _effects_cov(self.H, self.h_var)
         K[np.diag_indices_from(K)] += self.noise_var + JITTER * self.s2
         try:
             return cholesky(K, lower=True, check_finite=False)
@@ -303,13 +371,18 @@ class _ExactGP:
         step = max(256, int(CHUNK_ELEMENTS // max(n, 1)))
         for a in range(0, near.size, step):
             idx = near[a : a + step]
-            Ks = _kernel(cdist(Xq[idx], self.X, "sqeuclidean"), self.s2s, self.ells)
+            Ks = _kernel(cdist(Xq[idx], self.X, "sqeuclidean"), self.s2s, self.ells, self.kind)
             mean[idx] += Ks @ self.alpha
             if return_std:
                 V = solve_triangular(L, Ks.T, lower=True, check_finite=False)
                 trend = 1.0 - Ks @ self.k1
                 var[idx] = np.maximum(self.s2 - np.einsum("ij,ij->j", V, V), 0.0) + trend**2 * self.mu_var
         return mean, (np.sqrt(var) if return_std else None)
+
+
+def _swap_components(p: NDArray) -> NDArray:
+    """Parameter vector with the two kernel components exchanged (the tail stays)."""
+    return p[[2, 3, 0, 1, *range(4, p.size)]]
 
 
 def _smooth_step(t: NDArray) -> NDArray:
@@ -437,6 +510,8 @@ class GPGridder:
         std_margin_length_scales: float = 1.5,
         far_length_scales: float = 6.0,
         coarse_cell_fraction: float = 0.2,
+        kernel: str = "auto",
+        effect_std_nT: tuple[float, ...] | None = None,
         blas_threads: int | None = 1,
         rng: np.random.Generator | int | None = None,
     ) -> None:
@@ -459,6 +534,8 @@ class GPGridder:
         self.std_margin_length_scales = std_margin_length_scales
         self.far_length_scales = far_length_scales
         self.coarse_cell_fraction = coarse_cell_fraction
+        self.kernel = kernel
+        self.effect_std_nT = effect_std_nT
         self.blas_threads = blas_threads
         self.rng = rng
 
@@ -482,6 +559,8 @@ class GPGridder:
         "std_margin_length_scales",
         "far_length_scales",
         "coarse_cell_fraction",
+        "kernel",
+        "effect_std_nT",
         "blas_threads",
         "rng",
     )
@@ -501,6 +580,8 @@ class GPGridder:
             noise_std_nT=self.noise_std_nT_,
             mean=self.mean_,
             optimize=False,
+            effect_std_nT=tuple(self.effect_stds_nT_.values()) if self.effect_stds_nT_ else None,
+            kernel=self.kernel_,
         )
         return GPGridder(**p)
 
@@ -550,7 +631,7 @@ class GPGridder:
             res = minimize(
                 _neg_log_ml,
                 p0[free],
-                args=(free, p0, D2, y, True, w),
+                args=(free, p0, D2, y, True, w, self.kernel_, self._E_cur),
                 jac=True,
                 method="L-BFGS-B",
                 bounds=bnds,
@@ -584,53 +665,69 @@ class GPGridder:
         )
         D2 = cdist(Xs, Xs, "sqeuclidean")
         ys_c = ys.copy()
+        self._E_cur = None if self._H is None else (self._H[sub], self._effects.groups)
+        tail, tail_free, tail_b = self._effect_tail()
         self._ell_bounds = (ell_lo, 10 * ell_hi)
         b_s, b_l, b_n = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi]), np.log(NOISE_VAR_BOUNDS)
         free_n = self.noise_std_nT is None
+        kinds = AUTO_KERNELS if self.kernel == "auto" else (self.kernel,)
         if n_comp == 1 or ell_fix is None or sig_fix is None or not self.optimize:
-            # the one-component model (also the start of the two-component search)
-            fixed = np.array(
-                [
-                    np.log(s2_0 if sig_fix is None or n_comp == 2 else (sig_fix[0] / scale) ** 2),
-                    np.log(np.sqrt(ell_lo * ell_hi) if ell_fix is None or n_comp == 2 else ell_fix[0]),
-                    noise_p,
-                ]
-            )
-            free = np.array([sig_fix is None or n_comp == 2, ell_fix is None or n_comp == 2, free_n])
-            best = fixed.copy()
-            if self.optimize and free.any():
-                starts = [fixed.copy()]
-                if free[1]:
-                    cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
-                    vals = []
-                    for c in cands:
-                        p = fixed.copy()
-                        p[1] = np.log(c)
-                        vals.append(_neg_log_ml(p[free], free, p, D2, ys_c, grad=False))
-                    order = np.argsort(vals)
-                    chosen = [order[0]]
-                    for k in order[1:]:
-                        if len(chosen) >= self.n_starts:
-                            break
-                        close = vals[k] - vals[order[0]] < SECOND_START_NATS
-                        if close and all(abs(int(k) - int(c)) >= 2 for c in chosen):
-                            chosen.append(k)
-                    starts = []
-                    for k in chosen:
-                        p = fixed.copy()
-                        p[1] = np.log(cands[k])
-                        starts.append(p)
-                best = self._search(starts, free, [b_s, b_l, b_n], D2, ys_c)
+            # the one-component model (also the start of the two-component search); with
+            # kernel "auto" per family, the family of the highest marginal likelihood is kept
+            fits = []
+            for kind in kinds:
+                self.kernel_ = kind
+                fixed = np.array(
+                    [
+                        np.log(s2_0 if sig_fix is None or n_comp == 2 else (sig_fix[0] / scale) ** 2),
+                        np.log(np.sqrt(ell_lo * ell_hi) if ell_fix is None or n_comp == 2 else ell_fix[0]),
+                        noise_p,
+                        *tail,
+                    ]
+                )
+                free = np.array(
+                    [sig_fix is None or n_comp == 2, ell_fix is None or n_comp == 2, free_n, *tail_free]
+                )
+                best = fixed.copy()
+                if self.optimize and free.any():
+                    starts = [fixed.copy()]
+                    if free[1]:
+                        cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
+                        vals = []
+                        for c in cands:
+                            p = fixed.copy()
+                            p[1] = np.log(c)
+                            vals.append(self._nll(p, D2, ys_c))
+                        order = np.argsort(vals)
+                        chosen = [order[0]]
+                        for k in order[1:]:
+                            if len(chosen) >= self.n_starts:
+                                break
+                            close = vals[k] - vals[order[0]] < SECOND_START_NATS
+                            if close and all(abs(int(k) - int(c)) >= 2 for c in chosen):
+                                chosen.append(k)
+                        starts = []
+                        for k in chosen:
+                            p = fixed.copy()
+                            p[1] = np.log(cands[k])
+                            starts.append(p)
+                    best = self._search(starts, free, [b_s, b_l, b_n, *tail_b], D2, ys_c)
+                fits.append((self._nll(best, D2, ys_c), kind, best))
+            _v, self.kernel_, best = min(fits, key=lambda t: t[0])
+        else:
+            self.kernel_ = kinds[0]
         if n_comp == 2:
             best1 = best if (ell_fix is None or sig_fix is None or not self.optimize) else None
             best = self._learn_two(best1, ell_fix, sig_fix, noise_p, s2_0, (ell_lo, ell_hi), D2, ys_c)
-            if best1 is not None and best.size == 3:
+            if best1 is not None and best.size == 3 + tail.size:
                 n_comp = 1
-        free = np.zeros(best.size, bool)
-        nll = _neg_log_ml(np.zeros(0), free, best, D2, ys_c, grad=False)
+        nll = self._nll(best, D2, ys_c)
         self._set_params(best)
         # GLS mean on the subsample
-        K = _kernel(D2, self._s2s, self._ells) + np.eye(ys.size) * (self._n2 + JITTER * sum(self._s2s))
+        K = _kernel(D2, self._s2s, self._ells, self.kernel_) + np.eye(ys.size) * (
+            self._n2 + JITTER * sum(self._s2s)
+        )
+        K += self._effects_cov(sub)
         L = cholesky(K, lower=True, check_finite=False)
         k1 = cho_solve((L, True), np.ones(ys.size), check_finite=False)
         mu = float(k1 @ ys / k1.sum())
@@ -647,57 +744,94 @@ class GPGridder:
         the free ones start from data-driven defaults."""
         scale = self._scale
         ell_lo, ell_hi = ell_range
+        tail, tail_free, tail_b = self._effect_tail()
         free = np.array(
-            [sig_fix is None, ell_fix is None, sig_fix is None, ell_fix is None, self.noise_std_nT is None]
+            [
+                sig_fix is None,
+                ell_fix is None,
+                sig_fix is None,
+                ell_fix is None,
+                self.noise_std_nT is None,
+                *tail_free,
+            ]
         )
+        b_s, b_l = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi])
+        bounds = [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS), *tail_b]
         if best1 is None or not self.optimize:
             s2 = (sig_fix / scale) ** 2 if sig_fix is not None else np.full(2, 0.5 * s2_0)
             ells = ell_fix if ell_fix is not None else np.array([ell_lo, np.sqrt(ell_lo * ell_hi)])
-            p = np.array([np.log(s2[0]), np.log(ells[0]), np.log(s2[1]), np.log(ells[1]), noise_p])
+            p = np.array([np.log(s2[0]), np.log(ells[0]), np.log(s2[1]), np.log(ells[1]), noise_p, *tail])
             if self.optimize and free.any():
-                b_s, b_l = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi])
-                p = self._search([p], free, [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS)], D2, y)
+                p = self._search([p], free, bounds, D2, y)
             return p
-        s2_1, ell_1, n2_1 = np.exp(best1)
+        s2_1, ell_1, n2_1 = np.exp(best1[:3])
+        tail = best1[3:]
         cands = np.geomspace(ell_lo, ell_hi, N_LENGTH_CANDIDATES)
         starts, vals = [], []
         for c in cands:
             if max(c, ell_1) < MIN_SCALE_RATIO * min(c, ell_1):
                 continue
             la, lb = sorted((c, ell_1))
-            p = np.log([0.5 * s2_1, la, 0.5 * s2_1, lb, n2_1])
+            p = np.concatenate([np.log([0.5 * s2_1, la, 0.5 * s2_1, lb, n2_1]), tail])
             if sig_fix is not None:  # fixed signal stds, learned length scales
                 p[[0, 2]] = 2 * np.log(sig_fix / scale)
             starts.append(p)
-            vals.append(_neg_log_ml(np.zeros(0), np.zeros(5, bool), p, D2, y, grad=False))
+            vals.append(self._nll(p, D2, y))
         if not starts:
             return best1
         vals = np.asarray(vals)
         order = [k for k in np.argsort(vals) if vals[k] - vals.min() < SECOND_START_NATS][
             : max(1, self.n_starts)
         ]
-        b_s, b_l = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi])
-        p2 = self._search(
-            [starts[k] for k in order], free, [b_s, b_l, b_s, b_l, np.log(NOISE_VAR_BOUNDS)], D2, y
-        )
+        p2 = self._search([starts[k] for k in order], free, bounds, D2, y)
         if p2[1] > p2[3] and sig_fix is None:  # fixed stds keep their given order
-            p2 = p2[[2, 3, 0, 1, 4]]
+            p2 = _swap_components(p2)
         if not self.select_components or sig_fix is not None:
             return p2
-        nll1 = _neg_log_ml(np.zeros(0), np.zeros(3, bool), best1, D2, y, grad=False)
-        nll2 = _neg_log_ml(np.zeros(0), np.zeros(5, bool), p2, D2, y, grad=False)
+        nll1 = self._nll(best1, D2, y)
+        nll2 = self._nll(p2, D2, y)
         distinct = p2[3] - p2[1] >= np.log(MIN_SCALE_RATIO) and min(p2[0], p2[2]) > np.log(
             MIN_COMPONENT_FRACTION * (np.exp(p2[0]) + np.exp(p2[2]))
         )
         return p2 if distinct and nll1 - nll2 > np.log(y.size) else best1
 
+    def _nll(self, p: NDArray, D2: NDArray, y: NDArray, w: NDArray | None = None) -> float:
+        """Negative log marginal likelihood at the full parameter vector ``p``."""
+        return _neg_log_ml(np.zeros(0), np.zeros(p.size, bool), p, D2, y, False, w, self.kernel_, self._E_cur)
+
+    def _effect_tail(self) -> tuple[NDArray, list, list]:
+        """Initial log variances, free flags and bounds of the random-effect groups."""
+        G = 0 if self._effects is None else self._effects.n_groups
+        if self.effect_std_nT is not None:
+            fixed = np.atleast_1d(np.asarray(self.effect_std_nT, float))
+            if fixed.size != G or not np.all(np.isfinite(fixed) & (fixed > 0)):
+                raise MappingError(f"GPGridder effect_std_nT must be {G} positive numbers, got {fixed}")
+            v = np.maximum((fixed / self._scale) ** 2, EFFECT_VAR_BOUNDS[0])
+            return np.log(v), [False] * G, [np.log(EFFECT_VAR_BOUNDS)] * G
+        return np.full(G, np.log(EFFECT_VAR_INIT)), [True] * G, [np.log(EFFECT_VAR_BOUNDS)] * G
+
+    def _effects_cov(self, idx: NDArray | None = None, H: NDArray | None = None) -> NDArray | float:
+        """Covariance of the random effects of samples ``idx`` (or of design rows ``H``)."""
+        if self._effects is None:
+            return 0.0
+        H = self._H[idx] if H is None else H
+        return _effects_cov(H, self._h_var)
+
     def _set_params(self, p: NDArray) -> None:
         """Store the standardised parameter vector and the learned attributes in data units."""
-        c = (p.size - 1) // 2
+        G = 0 if self._effects is None else self._effects.n_groups
+        c = (p.size - 1 - G) // 2
         self._p = p.copy()
         self._s2s = tuple(float(v) for v in np.exp(p[0 : 2 * c : 2]))
         self._ells = tuple(float(v) for v in np.exp(p[1 : 2 * c : 2]))
-        self._n2 = float(np.exp(p[-1]))
+        self._n2 = float(np.exp(p[2 * c]))
+        ev = np.exp(p[2 * c + 1 :])
+        self._h_var = None if self._effects is None else ev[self._effects.groups]
+        self.effect_stds_nT_ = (
+            {}
+            if self._effects is None
+            else {k: float(np.sqrt(v) * self._scale) for k, v in zip(self._effects.names, ev, strict=True)}
+        )
         self.length_scales_m_ = list(self._ells)
         self.signal_stds_nT_ = [float(np.sqrt(v) * self._scale) for v in self._s2s]
         dom = int(np.argmax(self._s2s))
@@ -705,7 +839,9 @@ class GPGridder:
         self.signal_std_nT_ = float(np.sqrt(sum(self._s2s)) * self._scale)
         self.n_components_ = c
 
-    def _refine(self, Xt: NDArray, yt: NDArray, cnt: NDArray, rng: np.random.Generator) -> None:
+    def _refine(
+        self, Xt: NDArray, yt: NDArray, cnt: NDArray, Ht: NDArray | None, rng: np.random.Generator
+    ) -> None:
         """Second stage: re-learn the signal variances and length scales on the cell averages
         (which cover the whole survey) with the noise fixed from the first stage and
         variance sigma_n^2 / count."""
@@ -713,27 +849,32 @@ class GPGridder:
         if idx.size > self.n_hyper:
             idx = np.sort(rng.choice(idx, size=self.n_hyper, replace=False))
         X, y, w = Xt[idx], yt[idx], 1.0 / cnt[idx]
+        Ht = None if Ht is None else Ht[idx]
+        self._E_cur = None if Ht is None else (Ht, self._effects.groups)
         D2 = cdist(X, X, "sqeuclidean")
         p0 = self._p.copy()
-        c = (p0.size - 1) // 2
+        _tail, tail_free, tail_b = self._effect_tail()
+        c = (p0.size - 1 - len(tail_free)) // 2
         _n, ell_fix, sig_fix = self._fixed_components()
-        free = np.array([sig_fix is None, ell_fix is None] * c + [False])
+        free = np.array([sig_fix is None, ell_fix is None] * c + [False] + tail_free)
         b = [np.log(SIGNAL_VAR_BOUNDS), (np.log(self._ell_bounds[0]), np.log(self._ell_bounds[1]))] * c
+        b += [np.log(NOISE_VAR_BOUNDS), *tail_b]
         res = minimize(
             _neg_log_ml,
             p0[free],
-            args=(free, p0, D2, y, True, w),
+            args=(free, p0, D2, y, True, w, self.kernel_, self._E_cur),
             jac=True,
             method="L-BFGS-B",
-            bounds=[bb for bb, f in zip(b, free[:-1], strict=True) if f],
+            bounds=[bb for bb, f in zip(b, free, strict=True) if f],
             options={"maxiter": MAX_ITER},
         )
         p = p0.copy()
         p[free] = res.x
         if c == 2 and p[1] > p[3] and sig_fix is None:
-            p = p[[2, 3, 0, 1, 4]]
+            p = _swap_components(p)
         self._set_params(p)
-        K = _kernel(D2, self._s2s, self._ells)
+        K = _kernel(D2, self._s2s, self._ells, self.kernel_)
+        K += self._effects_cov(H=Ht) if Ht is not None else 0.0
         K.flat[:: y.size + 1] += self._n2 * w + JITTER * sum(self._s2s)
         k1 = cho_solve((cholesky(K, lower=True, check_finite=False), True), np.ones(y.size))
         if self.mean is None:
@@ -742,7 +883,7 @@ class GPGridder:
         self.log_marginal_likelihood_refined_ = float(-res.fun - y.size * np.log(self._scale))
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, xy: ArrayLike, values: ArrayLike) -> GPGridder:
+    def fit(self, xy: ArrayLike, values: ArrayLike, effects: Effects | None = None) -> GPGridder:
         """Learn hyperparameters and condition the GP on samples.
 
         Parameters
@@ -751,17 +892,31 @@ class GPGridder:
             Sample positions (easting_m, northing_m) in metres.
         values : array_like, shape (n,)
             Sample values (nT for F or the anomaly; degrees for D, I).
+        effects : Effects or None
+            Random effects of correlated sample errors (one design row per sample, e.g.
+            :func:`asvsim.mapping.effects.heading_effects`); their variances are learned
+            with the kernel and they enter the covariance of the samples only, so the
+            predictions are of the field without them and the predictive std includes
+            their uncertainty.
 
         Returns
         -------
         self
         """
         with blas_threads(self.blas_threads):
-            return self._fit(xy, values)
+            return self._fit(xy, values, effects)
 
-    def _fit(self, xy: ArrayLike, values: ArrayLike) -> GPGridder:
+    def _fit(self, xy: ArrayLike, values: ArrayLike, effects: Effects | None = None) -> GPGridder:
         t0 = time.perf_counter()
         xy, v = check_samples(xy, values, MIN_SAMPLES)
+        if self.kernel not in (*KERNELS, "auto"):
+            raise MappingError(
+                f"GPGridder kernel must be auto or one of {', '.join(KERNELS)}, got {self.kernel!r}"
+            )
+        if effects is not None and effects.design.shape[0] != v.size:
+            raise MappingError(f"effects have {effects.design.shape[0]} rows for {v.size} samples")
+        self._effects = effects if effects is not None and effects.n_groups else None
+        self._H = None if self._effects is None else self._effects.design
         rng = self._rng()
         self.origin_ = xy.mean(0)
         X = xy - self.origin_
@@ -772,10 +927,16 @@ class GPGridder:
         self._learn(X, y, rng)
         mu_s = (self.mean_ - self._offset) / self._scale
         cell = max((self.thin_cell_fraction or 0.0) * min(self._ells), self.min_thin_cell_m or 0.0)
-        Xt, yt, cnt = thin_by_cells(X, y, cell)
-        if self.optimize and cnt.max() > 1 and (self.signal_std_nT is None or self.length_scale_m is None):
+        if self._H is None:
+            Xt, yt, cnt = thin_by_cells(X, y, cell)
+            Ht = None
+        else:
+            Xt, yt, cnt, Ht = thin_by_cells(X, y, cell, self._H)
+        learn_fx = self.signal_std_nT is None or self.length_scale_m is None
+        learn_fx |= self._H is not None and self.effect_std_nT is None
+        if self.optimize and cnt.max() > 1 and learn_fx:
             # (the thinning cell stays the one of the first stage's shortest scale)
-            self._refine(Xt, yt, cnt, rng)
+            self._refine(Xt, yt, cnt, Ht, rng)
             mu_s = (self.mean_ - self._offset) / self._scale
         self.thin_cell_m_ = float(cell)
         self.n_samples_ = int(v.size)
@@ -808,6 +969,9 @@ class GPGridder:
                 self._s2s,
                 self._ells,
                 far,
+                kind=self.kernel_,
+                H=Ht,
+                h_var=self._h_var,
                 mu_var=self._mu_var,
                 estimate_shift=self.mean is None,
             ).fit(keep_factor=True)
@@ -819,7 +983,7 @@ class GPGridder:
             self._layout = None
         else:
             self.scheme_ = "tiles"
-            self._fit_tiles(Xt, yt - mu_s, noise, far, rng, layout)
+            self._fit_tiles(Xt, yt - mu_s, noise, far, rng, layout, Ht)
         self.fit_time_s_ = time.perf_counter() - t0
         return self
 
@@ -844,15 +1008,18 @@ class GPGridder:
             n_tiles *= 1.4
         return bounds, nt, h, tiles, T
 
-    def _fit_tiles(self, X: NDArray, r: NDArray, noise: NDArray, far: float, rng, layout) -> None:
+    def _fit_tiles(
+        self, X: NDArray, r: NDArray, noise: NDArray, far: float, rng, layout, H: NDArray | None = None
+    ) -> None:
         bounds, nt, h, tiles, T = layout
         cap = int(self.tile_max_samples)
         gps, n_capped = [], 0
+        n_cols = 0 if H is None else H.shape[1]
         for k, idx in enumerate(tiles):
             j, i = divmod(k, int(nt[0]))
-            Xc, rc, nc = np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+            Xc, rc, nc, Hc = np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, n_cols))
             if len(self._ells) > 1:
-                Xc, rc, nc = self._coarse_ring(X, r, noise, idx, bounds, i, j, h, cap)
+                Xc, rc, nc, Hc = self._coarse_ring(X, r, noise, idx, bounds, i, j, h, cap, H)
             if idx.size + rc.size > cap:
                 # keep the samples nearest the tile's support (the far margin goes first)
                 idx = idx[self._nearest_support(X[idx], bounds, i, j, h, cap - rc.size, rng)]
@@ -865,6 +1032,9 @@ class GPGridder:
                     self._s2s,
                     self._ells,
                     far,
+                    kind=self.kernel_,
+                    H=None if H is None else np.vstack([H[idx], Hc]),
+                    h_var=self._h_var,
                     mu_var=self._mu_var,
                     n_coarse=rc.size,
                 ).fit(keep_factor=False)
@@ -884,7 +1054,7 @@ class GPGridder:
         d = np.hypot(dx, dy) + 1e-9 * rng.random(len(P))
         return np.sort(np.argsort(d)[: max(int(n_keep), 0)])
 
-    def _coarse_ring(self, X, r, noise, idx, bounds, i, j, h, cap) -> tuple[NDArray, NDArray, NDArray]:
+    def _coarse_ring(self, X, r, noise, idx, bounds, i, j, h, cap, H=None) -> tuple[NDArray, ...]:
         """Samples of the long-scale margin of tile (i, j), averaged into coarse cells.
 
         The samples within ``margin_length_scales * l2`` of the tile's support but outside
@@ -893,15 +1063,17 @@ class GPGridder:
         averages (noise variance ``1 / sum(1 / noise_i)``) stand in for them. As point
         observations they keep the full short-component variance, which overstates the
         uncertainty of an average, so the approximation errs on the cautious side. The cell
-        grows until at most half of ``cap`` averages remain.
+        grows until at most half of ``cap`` averages remain. Rows of the random-effects
+        design ``H`` are averaged with the same weights (returned fourth).
         """
         pad = self.margin_length_scales * max(self._ells)
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
         m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
         m[idx] = False
+        n_cols = 0 if H is None else H.shape[1]
         if not m.any():
-            return np.zeros((0, 2)), np.zeros(0), np.zeros(0)
+            return np.zeros((0, 2)), np.zeros(0), np.zeros(0), np.zeros((0, n_cols))
         P, v, wgt = X[m], r[m], 1.0 / noise[m]
         cell = max((self.coarse_cell_fraction or 0.0) * max(self._ells), self.thin_cell_m_)
         lo = X.min(0)
@@ -918,7 +1090,10 @@ class GPGridder:
             np.column_stack([np.bincount(inv, wgt * P[:, 0], k), np.bincount(inv, wgt * P[:, 1], k)])
             / sw[:, None]
         )
-        return xc, np.bincount(inv, wgt * v, k) / sw, 1.0 / sw
+        Hc = np.zeros((k, n_cols))
+        for col in range(n_cols):
+            Hc[:, col] = np.bincount(inv, wgt * H[m, col], k) / sw
+        return xc, np.bincount(inv, wgt * v, k) / sw, 1.0 / sw, Hc
 
     @staticmethod
     def _support(bounds, a: int, i: int, h: float, pad: float) -> tuple[float, float]:
@@ -977,14 +1152,19 @@ class GPGridder:
         from it is conservative, and it is much cheaper than the full tile's."""
         pad = self.std_margin_length_scales * min(self._ells)
         if pad >= self.margin_length_scales * min(self._ells) or gp.X.shape[0] == 0:
-            return _ExactGP(gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, mu_var=gp.mu_var).fit(True)
+            return _ExactGP(
+                gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, gp.kind, gp.H, gp.h_var, mu_var=gp.mu_var
+            ).fit(True)
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
         X = gp.X
         m = (X[:, 0] >= xlo) & (X[:, 0] <= xhi) & (X[:, 1] >= ylo) & (X[:, 1] <= yhi)
         if gp.n_coarse:
             m[-gp.n_coarse :] = True  # the long-scale averages stay
-        return _ExactGP(X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, mu_var=gp.mu_var).fit(True)
+        H = None if gp.H is None else gp.H[m]
+        return _ExactGP(
+            X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, gp.kind, H, gp.h_var, mu_var=gp.mu_var
+        ).fit(True)
 
     def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
         bounds, nt, h = self._layout
@@ -1024,6 +1204,8 @@ class GPGridder:
             "length_scale_m_",
             "signal_std_nT_",
             "n_components_",
+            "kernel_",
+            "effect_stds_nT_",
             "length_scales_m_",
             "signal_stds_nT_",
             "noise_std_nT_",

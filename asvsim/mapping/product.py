@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 from asvsim.errors import MappingError
 from asvsim.geo import GRID_DIMS, UTMProjection, cf_crs_variable, cf_grid_coords
 from asvsim.io import write_netcdf
+from asvsim.mapping.effects import heading_effects
 from asvsim.mapping.grid import (
     auto_resolution_m,
     default_mask_distance_m,
@@ -79,8 +80,11 @@ def _plane_fit(xy: NDArray, v: NDArray) -> tuple[NDArray, float]:
     return np.concatenate([coef, xy.mean(0)]), float(np.sqrt(np.mean(resid**2)))
 
 
-def _grid_one(gridder, xy: NDArray, v: NDArray, q: NDArray) -> tuple[NDArray, NDArray]:
-    gridder.fit(xy, v)
+def _grid_one(gridder, xy: NDArray, v: NDArray, q: NDArray, effects=None) -> tuple[NDArray, NDArray]:
+    if effects is None:
+        gridder.fit(xy, v)
+    else:
+        gridder.fit(xy, v, effects=effects)
     m, s = gridder.predict(q, return_std=True)
     return m, s
 
@@ -101,6 +105,7 @@ def build_map(
     gridder_params: dict | None = None,
     segments: ArrayLike | None = None,
     group: ArrayLike | None = None,
+    heading_deg: ArrayLike | None = None,
     return_gridders: bool = False,
 ) -> xr.Dataset | tuple[xr.Dataset, dict]:
     """Grid F (as an anomaly), D and I from samples into a CF map dataset.
@@ -130,7 +135,13 @@ def build_map(
     segments : array_like (n,) of int or None
         Survey-line segment of each sample (``segment_lines``); None segments by course.
     group : array_like (n,) or None
-        Source file of each sample: line spacing is measured between lines of one file.
+        Source file of each sample: line spacing is measured between lines of one file,
+        and each file is one calibration in the heading-error model.
+    heading_deg : array_like (n,) or None
+        Heading of the craft per sample (degrees). With the GP, each file's calibration
+        heading error (a constant and the first two heading harmonics, see
+        :mod:`asvsim.mapping.effects`) is modelled as correlated sample error with learned
+        variances, for F, D and I. None (or another method) models independent noise only.
     return_gridders : bool
         Also return the fitted gridders ``{"anomaly": ..., "D": ..., "I": ...}``.
 
@@ -184,12 +195,18 @@ def build_map(
     if method == "gp":
         params.setdefault("min_thin_cell_m", MIN_THIN_CELL_RESOLUTION * res)
     gridders = {k: _gridder(method, params) for k in ("anomaly", "D", "I")}
-    a_m, a_s = _grid_one(gridders["anomaly"], xy, F - ref, q)
+    effects = None
+    if method == "gp" and heading_deg is not None:
+        hd = np.asarray(heading_deg, float)
+        if hd.shape != F.shape:
+            raise MappingError("heading_deg must have one value per sample")
+        effects = heading_effects(hd, np.zeros(F.size) if group is None else np.asarray(group))
+    a_m, a_s = _grid_one(gridders["anomaly"], xy, F - ref, q, effects)
     d0 = float(np.rad2deg(np.angle(np.exp(1j * np.deg2rad(D)).mean())))
     d_rel = (D - d0 + 180.0) % 360.0 - 180.0
-    d_m, d_s = _grid_one(gridders["D"], xy, d_rel, q)
+    d_m, d_s = _grid_one(gridders["D"], xy, d_rel, q, effects)
     d_m = (d_m + d0 + 180.0) % 360.0 - 180.0
-    i_m, i_s = _grid_one(gridders["I"], xy, Inc, q)
+    i_m, i_s = _grid_one(gridders["I"], xy, Inc, q, effects)
 
     dist = distance_to_track(q, xy)
     lat, lon = utm.inverse(q[:, 0], q[:, 1])
