@@ -24,6 +24,9 @@ from pathlib import Path
 
 REQUIRED = ("lat_deg", "lon_deg")
 VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
+#: Optional heading column (degrees) for the GP's calibration heading-error model; without
+#: it the course over ground (from the positions) stands in.
+HEADING_COLUMN = "yaw_deg"
 
 
 #: Gridding methods offered (the keys of ``asvsim.mapping.GRIDDERS``; kept literal so the
@@ -79,8 +82,8 @@ def load_samples(paths: list[str]) -> dict:
     Returns
     -------
     dict
-        lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), file_index, and
-        n_dropped (rows dropped for non-finite values).
+        lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), yaw_deg (or None),
+        file_index, and n_dropped (rows dropped for non-finite values).
     """
     import numpy as np
 
@@ -97,12 +100,16 @@ def load_samples(paths: list[str]) -> dict:
         parts.append(t)
     has_ref = all("F_ref_nT" in t for t in parts)
     has_line = all("line_id" in t for t in parts)
+    has_yaw = all(HEADING_COLUMN in t for t in parts)
     cols = ["lat_deg", "lon_deg", *VALUE_COLUMNS, "file_index"]
     cols += (["F_ref_nT"] if has_ref else []) + (["line_id"] if has_line else [])
+    cols += [HEADING_COLUMN] if has_yaw else []
     out = {c: np.concatenate([t[c] for t in parts]) for c in cols}
     keep = np.isfinite(out["F_nT"]) & np.isfinite(out["D_deg"]) & np.isfinite(out["I_deg"])
     if has_ref:
         keep &= np.isfinite(out["F_ref_nT"])
+    if has_yaw:
+        keep &= np.isfinite(out[HEADING_COLUMN])
     if not keep.any():
         raise MappingError(
             f"{', '.join(paths)}: no row has finite F_nT, D_deg and I_deg"
@@ -110,6 +117,7 @@ def load_samples(paths: list[str]) -> dict:
         )
     res = {c: v[keep] for c, v in out.items()}
     res.setdefault("F_ref_nT", None)
+    res.setdefault(HEADING_COLUMN, None)
     # segmentation groups: the file, and the given line ids when every file has them
     group = res["file_index"].copy()
     if has_line:
@@ -134,8 +142,10 @@ def run(args: argparse.Namespace) -> int:
         segment_lines,
         write_map,
     )
+    from asvsim.mapping.effects import heading_effects
     from asvsim.mapping.evaluate import cross_validate
     from asvsim.mapping.figures import map_figure, track_map_figure
+    from asvsim.mapping.grid import course_over_ground_deg
 
     t0 = time.perf_counter()
     s = load_samples(args.csv)
@@ -152,6 +162,11 @@ def run(args: argparse.Namespace) -> int:
         s["F_nT"] = s["F_nT"] - leveling.offsets_nT[track]
     seg = segment_lines(xy, group=s["group"])
     params = {"rng": args.seed} if args.method in ("gp", "spline") else {}
+    heading = s[HEADING_COLUMN]
+    heading_source = HEADING_COLUMN
+    if heading is None:
+        heading = course_over_ground_deg(xy, s["file_index"])
+        heading_source = "course over ground"
     ds, gridders = build_map(
         e,
         n,
@@ -167,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
         gridder_params=params,
         segments=seg,
         group=s["file_index"],
+        heading_deg=heading,
         return_gridders=True,
     )
     t_map = time.perf_counter() - t0
@@ -183,6 +199,9 @@ def run(args: argparse.Namespace) -> int:
         ],
         "anomaly_reference": ds.attrs["anomaly_reference"],
         "leveling": leveling.to_dict() if leveling is not None else None,
+        "heading_error_model": (
+            {"heading_source": heading_source, "per": "input file"} if args.method == "gp" else None
+        ),
         "grid": {
             "resolution_m": ds.attrs["resolution_m"],
             "n_easting": ds.sizes["easting_m"],
@@ -206,6 +225,7 @@ def run(args: argparse.Namespace) -> int:
             spacing,
             np.random.default_rng(args.seed),
             unit="nT",
+            effects=heading_effects(heading, s["file_index"]) if args.method == "gp" else None,
         )
     if truth is not None:
         metrics["truth"] = evaluate_map(ds, truth, xy)

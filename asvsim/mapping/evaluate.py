@@ -195,7 +195,9 @@ def _score(pred: NDArray, std: NDArray, y: NDArray, noise: float | None, unit: s
     return res
 
 
-def _run_folds(gridder, xy: NDArray, y: NDArray, folds: list[NDArray]) -> tuple[NDArray, NDArray, NDArray]:
+def _run_folds(
+    gridder, xy: NDArray, y: NDArray, folds: list[NDArray], effects=None
+) -> tuple[NDArray, NDArray, NDArray]:
     pred = np.full(y.size, np.nan)
     std = np.full(y.size, np.nan)
     held = np.zeros(y.size, bool)
@@ -206,7 +208,10 @@ def _run_folds(gridder, xy: NDArray, y: NDArray, folds: list[NDArray]) -> tuple[
             continue
         g = gridder.frozen()
         try:
-            g.fit(xy[train], y[train])
+            if effects is None:
+                g.fit(xy[train], y[train])
+            else:
+                g.fit(xy[train], y[train], effects=effects.take(np.flatnonzero(train)))
         except MappingError:
             continue
         m, s = g.predict(xy[test], return_std=True)
@@ -226,6 +231,7 @@ def cross_validate(
     n_folds: int = N_FOLDS,
     max_line_folds: int = MAX_LINE_FOLDS,
     max_samples: int = CV_MAX_SAMPLES,
+    effects=None,
 ) -> dict:
     """Cross-validation of a fitted gridder three ways (see the module docstring).
 
@@ -245,6 +251,8 @@ def cross_validate(
         Unit suffix of the error keys.
     max_samples : int
         Above this many samples every k-th sample is used (keeps the lines, thins along them).
+    effects : asvsim.mapping.effects.Effects or None
+        The random effects the gridder was fitted with (GP only), one row per sample.
 
     Returns
     -------
@@ -258,13 +266,14 @@ def cross_validate(
     seg = np.asarray(segments, int)
     stride = max(1, int(np.ceil(y.size / max_samples)))
     xy, y, seg = xy[::stride], y[::stride], seg[::stride]
+    effects = None if effects is None else effects.take(np.arange(0, effects.design.shape[0], stride))
     noise = getattr(gridder, "noise_std_nT_", None)
     n = y.size
     out: dict = {"n_samples_used": int(n), "stride": stride, "n_folds": n_folds}
 
     perm = rng.permutation(n)
     folds = [perm[k::n_folds] for k in range(n_folds)]
-    p, s, h = _run_folds(gridder, xy, y, folds)
+    p, s, h = _run_folds(gridder, xy, y, folds, effects)
     out["random_kfold"] = _score(p[h], s[h], y[h], noise, unit)
 
     extent = float(np.hypot(*np.ptp(xy, axis=0)))
@@ -275,7 +284,7 @@ def cross_validate(
     inv = inv.ravel()
     fold_of_block = rng.permutation(inv.max() + 1) % n_folds
     f = fold_of_block[inv]
-    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(f == k) for k in range(n_folds)])
+    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(f == k) for k in range(n_folds)], effects)
     out["spatial_blocks"] = _score(p[h], s[h], y[h], noise, unit)
     out["spatial_blocks"]["block_size_m"] = block
 
@@ -283,7 +292,7 @@ def cross_validate(
     lines = np.unique(seg[on])
     if lines.size > max_line_folds:
         lines = np.sort(rng.choice(lines, size=max_line_folds, replace=False))
-    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(seg == k) for k in lines])
+    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(seg == k) for k in lines], effects)
     out["leave_one_line_out"] = _score(p[h], s[h], y[h], noise, unit)
     out["leave_one_line_out"]["n_lines"] = int(lines.size)
     return out

@@ -89,6 +89,8 @@ MIN_COMPONENT_FRACTION = 1e-3
 #: Random-effect variances (standardised units): start of the search and bounds.
 EFFECT_VAR_INIT = 0.1
 EFFECT_VAR_BOUNDS = (1e-6, 10.0)
+#: Tiles: most thinned samples of the one global solve for the effect coefficients.
+EFFECT_SOLVE_MAX = 3000
 
 
 def blas_threads(n: int | None) -> contextlib.AbstractContextManager:
@@ -214,9 +216,12 @@ def _kernel(sqdist: NDArray, s2s: tuple[float, ...], ells: tuple[float, ...], ki
 
 
 def _effects_cov(H: NDArray | None, col_var: NDArray | None) -> NDArray | float:
-    """Covariance ``H diag(col_var) H^T`` of the random effects (0 without effects)."""
+    """Covariance ``H diag(col_var) H^T`` of the random effects (0 without effects); a
+    square ``col_var`` is a full coefficient covariance, ``H col_var H^T``."""
     if H is None or H.shape[1] == 0:
         return 0.0
+    if np.ndim(col_var) == 2:
+        return H @ col_var @ H.T
     return (H * col_var) @ H.T
 
 
@@ -305,7 +310,10 @@ class _ExactGP:
     kriging with a constant trend). ``H`` (rows of the random-effects design, one per
     sample) with column prior variances ``h_var`` adds ``H diag(h_var) H^T`` to the
     covariance of the samples only: the effects are errors of the samples, not part of the
-    field predicted.
+    field predicted. ``plug_H`` with ``plug_P`` instead marks effects already subtracted
+    with an estimate whose error has covariance ``plug_P``: the predictive variance gains
+    ``a^T plug_P a`` with ``a = k^T K^-1 plug_H`` (the error of the estimate carried
+    through the kriging weights).
     """
 
     X: NDArray
@@ -317,12 +325,15 @@ class _ExactGP:
     kind: str = "se"
     H: NDArray | None = field(default=None, repr=False)
     h_var: NDArray | None = field(default=None, repr=False)
+    plug_H: NDArray | None = field(default=None, repr=False)
+    plug_P: NDArray | None = field(default=None, repr=False)
     mu_var: float = 0.0
     n_coarse: int = 0
     estimate_shift: bool = False
     delta: float = 0.0
     alpha: NDArray = field(default=None, repr=False)
     k1: NDArray = field(default=None, repr=False)
+    kh: NDArray | None = field(default=None, repr=False)
     L: NDArray | None = field(default=None, repr=False)
     tree: cKDTree | None = field(default=None, repr=False)
 
@@ -350,6 +361,8 @@ class _ExactGP:
                 self.delta = float(ky.sum() / info)
                 self.mu_var = 1.0 / info
             self.alpha = ky - self.delta * self.k1
+            if self.plug_H is not None:
+                self.kh = cho_solve((L, True), self.plug_H, check_finite=False)
             self.L = L if keep_factor else None
             self.tree = cKDTree(self.X)
         return self
@@ -377,6 +390,9 @@ class _ExactGP:
                 V = solve_triangular(L, Ks.T, lower=True, check_finite=False)
                 trend = 1.0 - Ks @ self.k1
                 var[idx] = np.maximum(self.s2 - np.einsum("ij,ij->j", V, V), 0.0) + trend**2 * self.mu_var
+                if self.kh is not None:
+                    a = Ks @ self.kh
+                    var[idx] += np.einsum("ij,jk,ik->i", a, self.plug_P, a)
         return mean, (np.sqrt(var) if return_std else None)
 
 
@@ -983,7 +999,15 @@ class GPGridder:
             self._layout = None
         else:
             self.scheme_ = "tiles"
-            self._fit_tiles(Xt, yt - mu_s, noise, far, rng, layout, Ht)
+            r = yt - mu_s
+            h_var = self._h_var
+            if Ht is not None:
+                # one global estimate of the effects, subtracted everywhere (estimated per
+                # tile, the unobservable common constant would differ from tile to tile);
+                # its error covariance enters each tile's predictive variance
+                beta, h_var = self._global_effects(Xt, r, noise, Ht, rng)
+                r = r - Ht @ beta
+            self._fit_tiles(Xt, r, noise, far, rng, layout, Ht, h_var)
         self.fit_time_s_ = time.perf_counter() - t0
         return self
 
@@ -1008,8 +1032,36 @@ class GPGridder:
             n_tiles *= 1.4
         return bounds, nt, h, tiles, T
 
+    def _global_effects(
+        self, X: NDArray, r: NDArray, noise: NDArray, H: NDArray, rng: np.random.Generator
+    ) -> tuple[NDArray, NDArray]:
+        """Posterior mean and covariance of the effect coefficients from at most
+        ``EFFECT_SOLVE_MAX`` thinned samples drawn at random over the whole survey (standardised
+        units): ``beta = B H^T K^-1 r`` and ``P = B - B H^T K^-1 H B`` with ``B`` the prior."""
+        idx = np.arange(r.size)
+        if idx.size > EFFECT_SOLVE_MAX:
+            idx = np.sort(rng.choice(idx, size=EFFECT_SOLVE_MAX, replace=False))
+        Hs = H[idx]
+        K = _kernel(cdist(X[idx], X[idx], "sqeuclidean"), self._s2s, self._ells, self.kernel_)
+        K += _effects_cov(Hs, self._h_var)
+        K[np.diag_indices_from(K)] += noise[idx] + JITTER * sum(self._s2s)
+        L = cholesky(K, lower=True, check_finite=False)
+        BHt = self._h_var[:, None] * Hs.T
+        A = cho_solve((L, True), np.column_stack([r[idx], BHt.T]), check_finite=False)
+        beta = BHt @ A[:, 0]
+        P = np.diag(self._h_var) - BHt @ A[:, 1:]
+        return beta, 0.5 * (P + P.T)
+
     def _fit_tiles(
-        self, X: NDArray, r: NDArray, noise: NDArray, far: float, rng, layout, H: NDArray | None = None
+        self,
+        X: NDArray,
+        r: NDArray,
+        noise: NDArray,
+        far: float,
+        rng,
+        layout,
+        H: NDArray | None = None,
+        h_var: NDArray | None = None,
     ) -> None:
         bounds, nt, h, tiles, T = layout
         cap = int(self.tile_max_samples)
@@ -1033,8 +1085,8 @@ class GPGridder:
                     self._ells,
                     far,
                     kind=self.kernel_,
-                    H=None if H is None else np.vstack([H[idx], Hc]),
-                    h_var=self._h_var,
+                    plug_H=None if H is None else np.vstack([H[idx], Hc]),
+                    plug_P=h_var,
                     mu_var=self._mu_var,
                     n_coarse=rc.size,
                 ).fit(keep_factor=False)
@@ -1153,8 +1205,9 @@ class GPGridder:
         pad = self.std_margin_length_scales * min(self._ells)
         if pad >= self.margin_length_scales * min(self._ells) or gp.X.shape[0] == 0:
             return _ExactGP(
-                gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, gp.kind, gp.H, gp.h_var, mu_var=gp.mu_var
-            ).fit(True)
+                gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, gp.kind, gp.H, gp.h_var,
+                gp.plug_H, gp.plug_P, mu_var=gp.mu_var,
+            ).fit(True)  # fmt: skip
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
         X = gp.X
@@ -1162,9 +1215,11 @@ class GPGridder:
         if gp.n_coarse:
             m[-gp.n_coarse :] = True  # the long-scale averages stay
         H = None if gp.H is None else gp.H[m]
+        pH = None if gp.plug_H is None else gp.plug_H[m]
         return _ExactGP(
-            X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, gp.kind, H, gp.h_var, mu_var=gp.mu_var
-        ).fit(True)
+            X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, gp.kind, H, gp.h_var,
+            pH, gp.plug_P, mu_var=gp.mu_var,
+        ).fit(True)  # fmt: skip
 
     def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
         bounds, nt, h = self._layout

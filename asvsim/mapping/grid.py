@@ -258,3 +258,23 @@ def default_mask_distance_m(line_spacing_m: float | None, extent_m: float, resol
     lines; never less than two cells."""
     base = MASK_SPACING_FACTOR * line_spacing_m if line_spacing_m else MASK_EXTENT_FRACTION * extent_m
     return float(max(base, 2.0 * resolution_m))
+
+
+def course_over_ground_deg(xy: ArrayLike, group: ArrayLike | None = None) -> NDArray:
+    """Course over ground (degrees clockwise from grid north) of each sample.
+
+    Positions are smoothed over a quarter of a course window of travel within each group
+    (file), as for the segmentation, and the course is the direction of the smoothed
+    track's central difference; it stands in for the heading when a log has none (it
+    differs from the heading by the crab angle).
+    """
+    xy = np.asarray(xy, float)
+    n = len(xy)
+    g = np.zeros(n) if group is None else np.asarray(group, float)
+    if n < 2:
+        return np.zeros(n)
+    sm = _smooth_within_groups(xy, g, _smoothing_samples(xy, COURSE_WINDOW_M))
+    d = np.zeros_like(sm)
+    d[1:-1] = sm[2:] - sm[:-2]
+    d[0], d[-1] = sm[1] - sm[0], sm[-1] - sm[-2]
+    return np.rad2deg(np.arctan2(d[:, 0], d[:, 1]))
