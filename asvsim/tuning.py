@@ -356,6 +356,8 @@ def design_for_scenario(
     (overrides, nomoto, gains)
         Scenario overrides, the identified model and the :class:`PathGains`.
     """
+    if navigation not in NAVIGATION_MODES:
+        raise TuningError(f"navigation {navigation!r}: allowed {', '.join(NAVIGATION_MODES)}")
     vessel = scenario.vessel_params()
     U = scenario.speed_mps
     nomoto = identify_nomoto(vessel, speed_mps=U)

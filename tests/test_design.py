@@ -182,3 +182,21 @@ def test_noise_radius_puts_the_position_noise_moment_at_the_limit(K, T, U, n_max
     # more noise -> a slower loop; no noise -> no limit
     assert d.radius_for_position_noise(nom, U, n_max, 2 * sigma, n_sigma) < w
     assert d.radius_for_position_noise(nom, U, n_max, 0.0, n_sigma) == math.inf
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        dict(speed_mps=0.0),
+        dict(max_yaw_moment_Nm=-1.0),
+        dict(n_sigma=0.0),
+        dict(position_std_m=float("nan")),
+        dict(position_std_m=-0.1),
+    ],
+)
+def test_noise_radius_rejects_bad_input(args):
+    kw = dict(speed_mps=1.0, max_yaw_moment_Nm=400.0, position_std_m=0.5, n_sigma=3.0) | args
+    with pytest.raises(d.DesignError, match="radius_for_position_noise"):
+        d.radius_for_position_noise(d.NomotoModel(K=0.002, T=2.0), **kw)
+    with pytest.raises(d.DesignError, match="nomoto.b"):
+        d.radius_for_position_noise(d.NomotoModel(K=-0.002, T=2.0), 1.0, 400.0, 0.5)

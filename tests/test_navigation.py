@@ -355,7 +355,7 @@ def test_transition_and_noise_match_van_loan_discretisation():
     A[1, 2], A[1, 3], A[1, 4] = x[3] * c - x[4] * s, s, c
     A[2, 5] = 1.0
     A[3:, 3:] = J
-    errs = []
+    errs, scaled = [], []
     for dt in (0.1, 0.05):
         F, Q = transition_and_noise(x, J, qc, dt)
         # Van Loan: expm([[-A, Qc], [0, A^T]] dt) = [[., F^-1 Q], [0, F^T]]
@@ -365,10 +365,20 @@ def test_transition_and_noise_match_van_loan_discretisation():
         F_exact = E[6:, 6:].T
         Q_exact = F_exact @ E[:6, 6:]
         errs.append((np.abs(F - F_exact).max(), np.abs(Q - Q_exact).max()))
+        scaled.append(((F_exact - F) / dt**3, (Q_exact - Q) / dt**3))
         np.testing.assert_allclose(Q, Q.T, atol=1e-18)
     # third-order local error: halving dt divides the error by about 8
     assert errs[0][0] / errs[1][0] == pytest.approx(8.0, rel=0.2)
-    assert errs[1][1] < 1e-3 * np.abs(Q_exact).max()
+    assert errs[0][1] / errs[1][1] == pytest.approx(8.0, rel=0.2)
+    # and the leading error terms are the series' next ones (Richardson-extrapolated to dt -> 0):
+    # F misses A^3 dt^3/6; of Q's dt^3 term (A^2 Qc + 2 A Qc A^T + Qc A^T^2) dt^3/6 it keeps
+    # A Qc A^T dt^3/3, so it misses (A^2 Qc + Qc A^T^2) dt^3/6
+    Qc = np.diag(qc)
+    lead_F = 2.0 * scaled[1][0] - scaled[0][0]
+    lead_Q = 2.0 * scaled[1][1] - scaled[0][1]
+    np.testing.assert_allclose(lead_F, A @ A @ A / 6.0, atol=1e-3 * np.abs(A @ A @ A).max())
+    want = (A @ A @ Qc + Qc @ A.T @ A.T) / 6.0
+    np.testing.assert_allclose(lead_Q, want, atol=1e-2 * np.abs(want).max())
 
 
 @settings(deadline=None)

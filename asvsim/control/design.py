@@ -824,8 +824,26 @@ def radius_for_position_noise(
     -------
     float
         Radius w, rad/s (``inf`` for a noise-free position).
+
+    Raises
+    ------
+    DesignError
+        For a non-positive or non-finite speed, moment limit, ``n_sigma`` or Nomoto ``b`` (a
+        directionally unstable fit), or a negative / NaN position std.
     """
-    if not position_std_m > 0:
+    for name, value in (
+        ("speed_mps", speed_mps),
+        ("max_yaw_moment_Nm", max_yaw_moment_Nm),
+        ("n_sigma", n_sigma),
+        ("nomoto.b", nomoto.b),
+    ):
+        if not (math.isfinite(value) and value > 0):
+            raise DesignError(f"radius_for_position_noise: {name} = {value!r} must be finite and > 0")
+    if not (math.isfinite(position_std_m) and position_std_m >= 0):
+        raise DesignError(
+            f"radius_for_position_noise: position_std_m = {position_std_m!r} must be finite and >= 0"
+        )
+    if position_std_m == 0:
         return math.inf
     return (max_yaw_moment_Nm * nomoto.b * speed_mps / (n_sigma * position_std_m)) ** (1.0 / 3.0)
 

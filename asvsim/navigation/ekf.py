@@ -20,8 +20,9 @@ the covariance with our Jacobian and its ``update`` applies each measurement (Jo
 with a wrapped heading residual. The filter runs once per GNSS epoch (10 Hz, some 37 000 times
 for a one-hour survey), so the small fixed-size algebra around filterpy (the transition matrix
 and process noise of :func:`transition_and_noise`, the Joseph update of :func:`joseph_update`)
-is compiled with numba: in numpy its per-call overhead was most of the survey's run time. Both
-are tested against filterpy's own ``predict`` / ``update``.
+is compiled with numba: in numpy its per-call overhead was most of the survey's run time. The
+update is tested against filterpy's own ``update``, the transition and noise against the
+exact (Van Loan) discretisation.
 """
 
 from __future__ import annotations
