@@ -28,6 +28,9 @@ from asvsim.vessel.layout import P_YT, X_CP, X_CS, X_E, X_N, X_PSI, X_R, X_U, X_
 from asvsim.vessel.model import body_acceleration, body_acceleration_jacobian
 from asvsim.vessel.thrusters import thrust_N
 
+#: the vessel-state entries matching the filter's state [north, east, psi, u, v, r]
+TRUTH_INDEX = np.array([X_N, X_E, X_PSI, X_U, X_V, X_R])
+
 
 @dataclass
 class NavigationRecord:
@@ -94,7 +97,7 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
         running = advance(batch, min(steps, batch.max_steps - batch.step), rec, n_rec, use_nav=True)
         t1 = time.perf_counter()
         t_dyn += t1 - t0
-        u_est = ekf.x[3]
+        u_est = float(ekf.filter.x[3])
         tp, ts = thrust_N(x[X_CP], u_est, pv), thrust_N(x[X_CS], u_est, pv)
         ekf.predict(np.array([tp + ts, 0.0, pv[P_YT] * (tp - ts)]))
         psi_meas = float(wrap_angle(x[X_PSI] + head_err[j]))
@@ -105,11 +108,12 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
             an = x[X_N] + c * ant_x - sn * ant_y + gnss_err[j, 0]
             ae = x[X_E] + sn * ant_x + c * ant_y + gnss_err[j, 1]
             ekf.update_gnss_attitude(an, ae, psi_meas, x[X_R] + rate_err[j])
-        batch.nav[0] = ekf.x
+        x_est = ekf.x  # a copy
+        batch.nav[0] = x_est
         t_filt += time.perf_counter() - t1
         times.append(batch.step * batch.dt)
-        est.append(ekf.x.copy())
-        tru.append([x[X_N], x[X_E], x[X_PSI], x[X_U], x[X_V], x[X_R]])
+        est.append(x_est)
+        tru.append(x[TRUTH_INDEX])
         if progress is not None and j % 500 == 0:
             progress(batch.step, batch.max_steps)
         if running == 0:
