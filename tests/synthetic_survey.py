@@ -225,6 +225,30 @@ def gaussian_anomaly(north0: float, east0: float, amplitude_nT: float, width_m: 
     return f
 
 
+#: mu0 / (4 pi) in nT m^3 / (A m^2).
+MU0_OVER_4PI_NT = 100.0
+
+
+def dipole_anomaly(position_ned_m, peak_nT: float, direction=B_REF, profile_north_m=(-50.0, 200.0)):
+    """The anomaly vector field of a point dipole (moment along ``direction``, a potential
+    field with its perpendicular part), at the sensor plane (down = 0), scaled so that its
+    total-field anomaly ``t . dB`` (t the unit of ``direction``) peaks at ``peak_nT`` on the
+    line east = 0 between ``profile_north_m``. Written here from the dipole formula, not
+    taken from asvsim."""
+    t = np.asarray(direction, float) / np.linalg.norm(direction)
+    p0 = np.asarray(position_ned_m, float)
+
+    def unit(north, east):
+        d = np.column_stack([north, east, np.zeros_like(north)]) - p0
+        r = np.linalg.norm(d, axis=1, keepdims=True)
+        u = d / r
+        return MU0_OVER_4PI_NT * (3.0 * (u @ t)[:, None] * u - t) / r**3
+
+    n = np.linspace(*profile_north_m, 2001)
+    scale = peak_nT / np.max(np.abs(unit(n, np.zeros_like(n)) @ t))
+    return lambda north, east: scale * unit(north, east)
+
+
 class GridSmoother:
     """A small kernel smoother with the gridder interface (fit / predict): values binned on
     a grid, Gaussian-filtered (Nadaraya-Watson), interpolated bilinearly. Cells far from

@@ -16,6 +16,7 @@ from synthetic_survey import (
     Distortion,
     GridSmoother,
     crossing_survey,
+    dipole_anomaly,
     gaussian_anomaly,
     make_survey,
     typical_distortion,
@@ -32,7 +33,9 @@ from asvsim.calibration import (
     fit_ellipsoid,
     heading_coverage_deg,
     kabsch,
+    solve_affine,
 )
+from asvsim.calibration.diagnostics import robust_scale
 from asvsim.errors import CalibrationError, LogFormatError
 from asvsim.geo import UTMProjection
 from asvsim.io import to_jsonable
@@ -352,6 +355,82 @@ def test_joint_no_worse_than_affine_on_a_quiet_site():
     jt = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth, d.truth_params())
     assert jt["F_rmse_nT"] <= 1.02 * aff["F_rmse_nT"]
     assert jt["vector_rmse_nT"] <= 1.02 * aff["vector_rmse_nT"]
+
+
+def _box_over_dipole(leg_s: float, depth_m: float, west_m: float, seed: int = 1):
+    """A box survey (four legs of ``leg_s``, all turns to starboard, flown round and round)
+    with a 200 nT dipole ``depth_m`` below and ``west_m`` west of the northbound leg: the
+    anomaly is sampled almost only heading north."""
+    rng = np.random.default_rng(seed)
+    d = typical_distortion(rng)
+    L = SPEED_MPS * leg_s
+    an = dipole_anomaly((0.5 * L, -west_m, depth_m), 200.0, profile_north_m=(-0.2 * L, 1.2 * L))
+    n = int(round(4 * (leg_s + 15.0) * 10 * 5))  # five laps at 10 Hz (15 s per 90 deg turn)
+    return make_survey(rng, n=n, distortion=d, anomaly=an, tilt_deg=3.0, leg_s=leg_s), d
+
+
+def test_joint_beats_affine_when_a_dipole_is_sampled_on_one_heading():
+    # a physical (curl-free) anomaly: its perpendicular part is as large as its total-field
+    # part, so the weights matter; the plain alternation ends worse than affine here
+    sv, _ = _box_over_dipole(150.0, 20.0, 8.0)
+    aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)
+    joint = fit_quiet("joint", sv.log)
+    jt = evaluate(joint.transform(sv.log), sv.truth)
+    plain = evaluate(fit_quiet("joint", sv.log, anomaly_weight_factor=0.0).transform(sv.log), sv.truth)
+    assert jt["F_rmse_nT"] <= 0.6 * aff["F_rmse_nT"]
+    assert jt["F_rmse_nT"] <= 0.5 * plain["F_rmse_nT"]
+    assert not joint.diagnostics_["joint_fell_back_to_affine"]
+    assert 0.0 < joint.diagnostics_["joint_anomalous_fraction"] < joint.max_anomalous_fraction
+    assert joint.diagnostics_["joint_min_weight"] < 0.1 < np.median(joint.weights_)
+
+
+def test_joint_weights_help_on_the_crossing_survey():
+    sv, d = _anomaly_case(200.0)
+    weighted = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth)
+    plain = evaluate(fit_quiet("joint", sv.log, anomaly_weight_factor=0.0).transform(sv.log), sv.truth)
+    assert weighted["F_rmse_nT"] <= 0.85 * plain["F_rmse_nT"]
+
+
+def test_joint_falls_back_to_affine_when_the_anomaly_is_everywhere():
+    # a small box on the flank of a broad anomaly: most samples sit on the mapped anomaly
+    sv, _ = _box_over_dipole(60.0, 20.0, 20.0)
+    aff = fit_quiet("affine", sv.log)
+    with pytest.warns(CalibrationWarning, match="returning the affine solution"):
+        joint = make("joint").fit(sv.log, B_REF)
+    assert joint.diagnostics_["joint_fell_back_to_affine"]
+    assert joint.diagnostics_["joint_anomalous_fraction"] > joint.max_anomalous_fraction
+    assert np.allclose(joint.W_, aff.W_) and np.allclose(joint.k_, aff.k_)
+    assert np.all(joint.anomaly_nT_ == 0.0)
+    # the alternation itself would have been worse than affine here
+    kept = fit_quiet("joint", sv.log, max_anomalous_fraction=1.0)
+    assert (
+        evaluate(kept.transform(sv.log), sv.truth)["F_rmse_nT"]
+        > evaluate(aff.transform(sv.log), sv.truth)["F_rmse_nT"]
+    )
+
+
+def test_weighted_affine_equals_repeated_samples():
+    # integer weights are the same problem as the samples repeated that many times (rich
+    # motion: no weak direction, so the ridge, which counts samples, does not act)
+    rng = np.random.default_rng(3)
+    sv = make_survey(rng, n=600, distortion=typical_distortion(rng), tilt_deg=20.0)
+    m, r = sv.log.mag_body_nT, np.einsum("nji,j->ni", sv.log.R_nb, B_REF)
+    w = rng.integers(1, 4, len(m)).astype(float)
+    got = solve_affine(m, r, weights=w)
+    assert got.n_penalised == 0
+    rep = solve_affine(np.repeat(m, w.astype(int), axis=0), np.repeat(r, w.astype(int), axis=0))
+    assert np.allclose(got.W, rep.W, atol=1e-10) and np.allclose(got.k, rep.k, atol=1e-6)
+    assert np.allclose(solve_affine(m, r, weights=np.full(len(m), 7.0)).W, solve_affine(m, r).W, atol=1e-12)
+    with pytest.raises(CalibrationError, match="weights"):
+        solve_affine(m, r, weights=np.r_[0.0, w[1:]])
+
+
+def test_robust_scale_ignores_a_minority_of_outliers():
+    rng = np.random.default_rng(4)
+    x = rng.normal(0.0, 5.0, (20000, 3))
+    x[:2000] += 300.0  # a tenth of the samples on a strong anomaly
+    assert robust_scale(x) == pytest.approx(5.0 * 1.1, rel=0.1)  # a 10 % contamination widens it a little
+    assert robust_scale(rng.normal(2.0, 5.0, 20000)) == pytest.approx(5.0, rel=0.03)
 
 
 # --------------------------------------------------------------------------- diagnostics

@@ -72,6 +72,7 @@ def solve_affine(
     weak_spread_factor: float = DEFAULT_WEAK_SPREAD_FACTOR,
     ridge_factor: float = DEFAULT_RIDGE_FACTOR,
     sigma_floor: float = 0.0,
+    weights: NDArray | None = None,
 ) -> AffineSolution:
     """Weighted-ridge affine least squares ``r ~ W m + k + G i``.
 
@@ -89,20 +90,33 @@ def solve_affine(
         Ridge strength on the weak directions in units of ``n sigma^2``.
     sigma_floor : float
         Lower bound on the noise estimate, nT.
+    weights : ndarray (n,) or None
+        Per-sample weights (dimensionless, > 0; None: all 1). The problem becomes
+        ``min sum_i w_i |r_i - W m_i - k - G i_i|^2``; the weights are normalised to a mean
+        of 1, so ``sigma``, the spreads and the ridge keep their unweighted meaning.
 
     Returns
     -------
     AffineSolution
     """
     K = 0 if currents is None else currents.shape[1]
-    m_mean, r_mean = m.mean(axis=0), r.mean(axis=0)
+    w_row = None
+    if weights is not None:
+        weights = np.asarray(weights, float).reshape(-1)
+        if weights.shape != (len(m),) or not np.all(np.isfinite(weights)) or not np.all(weights > 0):
+            raise CalibrationError("affine fit: weights must be one finite positive value per sample")
+        weights = weights / weights.mean()
+        w_row = np.sqrt(weights)[:, None]
+    m_mean, r_mean = np.average(m, axis=0, weights=weights), np.average(r, axis=0, weights=weights)
     cols = [m - m_mean]
     i_mean = np.zeros(K)
     if K:
-        i_mean = currents.mean(axis=0)
+        i_mean = np.average(currents, axis=0, weights=weights)
         cols.append(currents - i_mean)
     X = np.hstack(cols) if K else cols[0]
     Y = r - r_mean
+    if w_row is not None:
+        X, Y = w_row * X, w_row * Y
     obs, _ = observability(X, Y, weak_spread_factor, ridge_factor, sigma_floor)
     s, V, e = obs.scale, obs.eigenvectors, obs.eigenvalues
     rhs = (X / s).T @ Y
@@ -163,7 +177,9 @@ class AffineCalibrator(Calibrator):
         self.weak_spread_factor = weak_spread_factor
         self.ridge_factor = ridge_factor
 
-    def _solve(self, data: FitData, r: NDArray, diag: dict) -> AffineSolution:
+    def _solve(self, data: FitData, r: NDArray, diag: dict, weights: NDArray | None = None) -> AffineSolution:
+        """Solve against the body-frame reference ``r`` (n, 3) nT with optional per-sample
+        ``weights`` (see :func:`solve_affine`) and record the fit on ``self``/``diag``."""
         if not self.weak_spread_factor > 0 or not self.ridge_factor > 0:
             raise CalibrationError(
                 "weak_spread_factor and ridge_factor must be > 0, got "
@@ -176,6 +192,7 @@ class AffineCalibrator(Calibrator):
             self.weak_spread_factor,
             self.ridge_factor,
             SIGMA_FLOOR_REL * float(np.linalg.norm(data.reference)),
+            weights,
         )
         self.W_, self.k_, self.current_coeffs_ = sol.W, sol.k, sol.current_coeffs
         self.ridge_nT2_ = sol.ridge_nT2

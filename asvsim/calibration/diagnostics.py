@@ -27,6 +27,9 @@ DEFAULT_WEAK_SPREAD_FACTOR = 3.0
 DEFAULT_RIDGE_FACTOR = 100.0
 #: Condition number (of the column-scaled normal matrix) above which a fit is flagged.
 CONDITION_WARN = 1e6
+#: Median absolute deviation of a normal variable over its standard deviation, inverted:
+#: ``std = MAD_TO_STD * MAD``.
+MAD_TO_STD = 1.482602218505602
 
 
 class CalibrationWarning(UserWarning):
@@ -217,6 +220,26 @@ def observability(
     ridge = ridge_factor * n * sigma**2 / scale[0] ** 2
     cond = float(evals[-1] / evals[0]) if evals[0] > 0 else float("inf")
     return Observability(n, scale, evals, evecs, sigma, spread, weak, ridge, cond), theta
+
+
+def robust_scale(residuals: NDArray) -> float:
+    """Robust per-component scale of residuals: ``MAD_TO_STD`` times the median absolute
+    deviation from the median, pooled over all components.
+
+    Parameters
+    ----------
+    residuals : ndarray (n,) or (n, q)
+        Residuals (any unit; each column centred on its own median).
+
+    Returns
+    -------
+    float
+        The standard deviation of the bulk of the residuals, in their unit, insensitive to a
+        minority of large ones (a local anomaly touches only part of a survey).
+    """
+    r = np.asarray(residuals, float)
+    r = r.reshape(len(r), -1)
+    return float(MAD_TO_STD * np.median(np.abs(r - np.median(r, axis=0))))
 
 
 def residual_summary(m_cal: NDArray, r: NDArray) -> dict[str, float]:

@@ -7,15 +7,46 @@ a bias, most of all when it is sampled mostly on some headings. ``joint`` altern
 2. map the total-field anomaly ``dF = |m_cal| - F_ref`` along the track with a gridder
    (fitted on at most ``max_map_samples`` samples taken at a regular stride, predicted at
    every sample);
-3. remove the anomaly's mean over the samples (a uniform offset over the whole site is not
-   observable: it is indistinguishable from a scale of the calibration, and is assigned to
-   the core field);
+3. remove the anomaly's median over the samples (a uniform offset over the whole site is
+   not observable: it is indistinguishable from a scale of the calibration, and is assigned
+   to the core field; the median pins it to the quiet background of a local anomaly);
 4. per sample, adjust the reference along its own direction by the mapped anomaly,
    ``B_ref,i = B_ref (1 + a_i / F_ref)``. A total-field anomaly measures the anomaly vector's
    projection on the core-field direction; its perpendicular part is invisible in F and is
    left at zero;
-5. refit with ``r_i = R_i^T B_ref,i`` and repeat until the RMS change of the mapped anomaly
-   between iterations is below ``tol * F_ref`` (or ``max_iter`` is reached, with a warning).
+5. refit with ``r_i = R_i^T B_ref,i``, each sample weighted by
+   ``w_i = sigma^2 / (sigma^2 + kappa a_i^2)`` (see below), and repeat until the RMS change of
+   the mapped anomaly between iterations is below ``tol * F_ref`` (or ``max_iter`` is
+   reached, with a warning).
+
+Why the weights: the total-field map gives only the anomaly vector's projection on the core
+field. Its perpendicular part, of the order of ``|a_i|`` itself for a compact source (about
+equal on the benchmark dipole), stays in the two other residual components of the refit as
+an unmodelled, heading-correlated error, and the map is least accurate where the anomaly is
+strong. The refit therefore treats ``kappa a_i^2`` as extra error variance of sample i
+beside the per-component noise ``sigma^2``: ``sigma`` is the robust (median-absolute-
+deviation) scale of the plain affine fit's residual components, computed once, so it
+reflects the bulk of the survey and not the anomalous part; ``kappa`` is
+``anomaly_weight_factor`` (1: the perpendicular part as large as ``a_i``; 0 disables the
+weights). On a quiet site the map is at the noise level and every weight is close to 1,
+so joint stays equal to ``affine``.
+
+The model is a local anomaly on a quiet background (the median pin, the robust ``sigma``
+and the weights all lean on a quiet majority of samples). When the mapped anomaly exceeds
+``sigma`` on more than ``max_anomalous_fraction`` (default 1/3) of the samples, joint warns
+and returns the ``affine`` solution: there the map cannot be told from the calibration
+error and the anomaly's perpendicular part is everywhere, and the alternation was measured
+to end worse than ``affine``. Measured on synthetic box surveys (4 legs of 46 or 116 m, a
+dipole 8-25 m deep beside the northbound leg, 200 nT peak; tests/synthetic_survey.py):
+every case where joint beat affine had at most 0.26 of its samples anomalous (the benchmark
+matrix anomaly case 0.18), every case above 0.35 ended worse than affine (by up to 7x); one
+case at 0.11 is slightly worse (8.4 against 7.1 nT) and is not caught.
+
+Cross-fitted maps (each block of the track predicted from the others) were measured as
+well and were worse: a heading-tied calibration error is the same on every pass over a
+place flown at the same heading, so leaving a pass out does not decorrelate it and only
+loses map resolution (benchmark anomaly case, seed 11: in-sample 7.6 nT, 4 time blocks
+8.0 nT, 8 blocks 10.0 nT).
 
 The plain alternation contracts slowly where the anomaly is strongly tied to heading (a few
 per cent per sweep), so a change-based stop would halt far from the fixed point. The sweeps
@@ -38,11 +69,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from asvsim.calibration.affine import AffineCalibrator
-from asvsim.calibration.base import FitData, utm_coordinates
+from asvsim.calibration.base import SIGMA_FLOOR_REL, FitData, utm_coordinates
 from asvsim.calibration.diagnostics import (
     DEFAULT_RIDGE_FACTOR,
     DEFAULT_WEAK_SPREAD_FACTOR,
     Observability,
+    robust_scale,
     warn,
 )
 from asvsim.errors import CalibrationError
@@ -56,6 +88,14 @@ ANDERSON_DEPTH = 5
 #: A residual this many times larger than the last one resets the acceleration.
 ANDERSON_RESET_GROWTH = 2.0
 DEFAULT_MAX_MAP_SAMPLES = 4000
+#: Error variance of a sample's refit per unit of its squared mapped anomaly (the
+#: perpendicular part of the anomaly vector taken as large as the total-field anomaly).
+DEFAULT_ANOMALY_WEIGHT_FACTOR = 1.0
+#: Largest fraction of the samples on which the mapped anomaly may exceed the robust noise
+#: scale before joint's model (a local anomaly on a quiet background) is taken as violated
+#: and the affine solution is returned instead (see the module docstring for the
+#: measurements behind it).
+DEFAULT_MAX_ANOMALOUS_FRACTION = 1.0 / 3.0
 
 
 def default_gridder_factory() -> Any:
@@ -117,6 +157,12 @@ class JointCalibrator(AffineCalibrator):
         Maximum number of map-and-refit iterations.
     max_map_samples : int
         At most this many samples (regular stride) are given to the gridder.
+    anomaly_weight_factor : float
+        ``kappa`` of the refit weights ``sigma^2 / (sigma^2 + kappa a_i^2)`` (>= 0; 0: all
+        samples weigh the same, the plain alternation).
+    max_anomalous_fraction : float
+        When the mapped anomaly exceeds the robust noise scale on more than this fraction of
+        the samples, joint warns and returns the ``affine`` solution (1 disables).
 
     Notes
     -----
@@ -134,18 +180,37 @@ class JointCalibrator(AffineCalibrator):
         tol: float = DEFAULT_TOL,
         max_iter: int = DEFAULT_MAX_ITER,
         max_map_samples: int = DEFAULT_MAX_MAP_SAMPLES,
+        anomaly_weight_factor: float = DEFAULT_ANOMALY_WEIGHT_FACTOR,
+        max_anomalous_fraction: float = DEFAULT_MAX_ANOMALOUS_FRACTION,
     ) -> None:
         super().__init__(use_currents, weak_spread_factor, ridge_factor)
         self.gridder_factory = gridder_factory
         self.tol = tol
         self.max_iter = max_iter
         self.max_map_samples = max_map_samples
+        self.anomaly_weight_factor = anomaly_weight_factor
+        self.max_anomalous_fraction = max_anomalous_fraction
+
+    def _weights(self, anomaly: NDArray, sigma_nT: float) -> NDArray | None:
+        """Refit weights ``sigma^2 / (sigma^2 + kappa a^2)`` (None when kappa is 0)."""
+        kappa = float(self.anomaly_weight_factor)
+        if kappa == 0:
+            return None
+        return sigma_nT**2 / (sigma_nT**2 + kappa * anomaly**2)
 
     def _fit(self, data: FitData, diag: dict, warns: list[str]) -> Observability:
-        if not (self.tol > 0 and int(self.max_iter) >= 1 and int(self.max_map_samples) >= 10):
+        if not (
+            self.tol > 0
+            and int(self.max_iter) >= 1
+            and int(self.max_map_samples) >= 10
+            and self.anomaly_weight_factor >= 0
+            and 0 < self.max_anomalous_fraction <= 1
+        ):
             raise CalibrationError(
-                f"joint: need tol > 0, max_iter >= 1, max_map_samples >= 10; got {self.tol}, "
-                f"{self.max_iter}, {self.max_map_samples}"
+                "joint: need tol > 0, max_iter >= 1, max_map_samples >= 10, "
+                "anomaly_weight_factor >= 0, 0 < max_anomalous_fraction <= 1; got "
+                f"{self.tol}, {self.max_iter}, {self.max_map_samples}, "
+                f"{self.anomaly_weight_factor}, {self.max_anomalous_fraction}"
             )
         factory = self.gridder_factory or default_gridder_factory
         F_ref = float(np.linalg.norm(data.reference))
@@ -153,6 +218,8 @@ class JointCalibrator(AffineCalibrator):
         stride = max(1, int(np.ceil(len(xy) / int(self.max_map_samples))))
         sub = slice(None, None, stride)
         sol = self._solve(data, data.r, diag)
+        cur0 = data.currents if sol.current_coeffs.shape[1] else None
+        sigma_w = max(robust_scale(self._apply(data.m, cur0) - data.r), SIGMA_FLOOR_REL * F_ref)
         hyper: list = []  # the gridder whose hyperparameters are kept after the first map
 
         def mapped(solution) -> NDArray:
@@ -183,24 +250,50 @@ class JointCalibrator(AffineCalibrator):
             if change < self.tol * F_ref:
                 anomaly = g_val
                 converged = True
-                sol = self._solve(data, data.r * (1.0 + anomaly / F_ref)[:, None], diag)
+                sol = self._refit(data, anomaly, sigma_w, diag)
                 break
             anomaly = _anderson_step(xs[-ANDERSON_DEPTH - 1 :], gs[-ANDERSON_DEPTH - 1 :])
-            sol = self._solve(data, data.r * (1.0 + anomaly / F_ref)[:, None], diag)
+            sol = self._refit(data, anomaly, sigma_w, diag)
         if not converged:
             warn(
                 f"joint: the anomaly map still changed by {history[-1]:.3g} nT after "
                 f"{len(history)} iterations (tolerance {self.tol * F_ref:.3g} nT)",
                 warns,
             )
-        self.anomaly_nT_ = anomaly
         self.n_iter_ = len(history)
         self.converged_ = converged
         diag["joint_iterations"] = len(history)
         diag["joint_map_change_nT"] = history
         diag["joint_converged"] = converged
         diag["joint_anomaly_rms_nT"] = float(np.sqrt(np.mean(anomaly**2)))
+        diag["joint_weight_sigma_nT"] = float(sigma_w)
+        frac = float(np.mean(np.abs(anomaly) > sigma_w))
+        diag["joint_anomalous_fraction"] = frac
+        self.fell_back_ = frac > self.max_anomalous_fraction
+        diag["joint_fell_back_to_affine"] = self.fell_back_
+        if self.fell_back_:
+            warn(
+                f"joint: the mapped anomaly exceeds the {sigma_w:.3g} nT noise scale on "
+                f"{100 * frac:.0f} % of the samples (limit {100 * self.max_anomalous_fraction:.0f} "
+                "%): the survey is not a local anomaly on a quiet background, the map cannot "
+                "be told from the calibration error and the anomaly's unmodelled perpendicular "
+                "part is everywhere; returning the affine solution",
+                warns,
+            )
+            anomaly = np.zeros(len(anomaly))
+            sol = self._solve(data, data.r, diag)
+        self.anomaly_nT_ = anomaly
+        w = self._weights(anomaly, sigma_w)
+        self.weights_ = np.ones(len(anomaly)) if w is None else w
+        diag["joint_min_weight"] = float(self.weights_.min())
         return sol.observability
+
+    def _refit(self, data: FitData, anomaly: NDArray, sigma_nT: float, diag: dict):
+        """Affine refit against the reference adjusted along itself by ``anomaly`` (n,) nT,
+        weighted by :meth:`_weights`."""
+        F_ref = float(np.linalg.norm(data.reference))
+        r = data.r * (1.0 + anomaly / F_ref)[:, None]
+        return self._solve(data, r, diag, self._weights(anomaly, sigma_nT))
 
     def _reference_body(self, data: FitData) -> NDArray:
         F_ref = float(np.linalg.norm(data.reference))
@@ -213,8 +306,12 @@ class JointCalibrator(AffineCalibrator):
             {
                 "iterations": self.n_iter_,
                 "converged": self.converged_,
+                "fell_back_to_affine": self.fell_back_,
                 "anomaly_rms_nT": float(np.sqrt(np.mean(self.anomaly_nT_**2))),
                 "reference_adjustment": "along B_ref by the mapped total-field anomaly",
+                "anomaly_weight_factor": float(self.anomaly_weight_factor),
+                "weight_sigma_nT": self.diagnostics_["joint_weight_sigma_nT"],
+                "min_weight": self.diagnostics_["joint_min_weight"],
             }
         )
         return out
