@@ -198,6 +198,41 @@ def test_ellipsoid_recovers_shape_and_hard_iron_exactly():
     assert ev["F_rmse_nT"] < 1e-4 and ev["vector_rmse_nT"] < 1e-3
 
 
+def test_ellipsoid_warns_when_low_tilt_trades_scale_against_offset():
+    # 2 deg of wave tilt with 5 nT noise: F comes out near the noise, the hard iron along the
+    # readings' plane normal (and with it the vector) is off by thousands of nT
+    rng = np.random.default_rng(14)
+    d = typical_distortion(rng)
+    d.rotvec = np.zeros(3)  # no misalignment: what is left of the vector error is the trade-off
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d)
+    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed"):
+        cal = make("ellipsoid").fit(sv.log, B_REF)
+    diag = cal.diagnostics_
+    ev = evaluate(cal.transform(sv.log), sv.truth, d.truth_params())
+    assert ev["F_rmse_nT"] < 3.0 * NOISE_NT
+    assert ev["hard_iron_error_norm_nT"] > 1000.0 and ev["vector_rmse_nT"] > 1000.0
+    # the estimate is of the right order: a sizeable part of the actual error, far above noise
+    bias = diag["ellipsoid_noise_bias_vector_nT"]
+    assert 100.0 * diag["ellipsoid_radial_noise_nT"] < bias < 2.0 * ev["hard_iron_error_norm_nT"]
+    assert diag["ellipsoid_curvature_snr"] < 1.0
+    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.9  # the plane normal
+    assert diag["ellipsoid_radial_noise_nT"] == pytest.approx(NOISE_NT, rel=0.5)
+    assert any("poorly observed" in w for w in diag["warnings"])
+
+
+def test_ellipsoid_does_not_warn_on_rich_3d_motion():
+    rng = np.random.default_rng(15)
+    d = typical_distortion(rng)
+    sv = make_survey(rng, n=6000, tilt_deg=25.0, distortion=d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibrationWarning)
+        cal = make("ellipsoid").fit(sv.log, B_REF)
+    diag = cal.diagnostics_
+    assert diag["ellipsoid_noise_bias_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_curvature_snr"] > 30.0
+    assert evaluate(cal.transform(sv.log), sv.truth, d.truth_params())["hard_iron_error_norm_nT"] < 20.0
+
+
 def test_ellipsoid_with_misalignment_recovers_shape_not_rotation():
     rng = np.random.default_rng(13)
     d = typical_distortion(rng)

@@ -6,14 +6,106 @@ The fit (general quadric, centred and scaled coordinates, see
 ``M``; the calibration is ``W = F_ref M^(1/2)`` (symmetric root), ``k = -W b``. It uses no
 attitude, so it cannot see a rotation of the sensor axes (misalignment): only ``W^T W`` is
 observable. It needs real three-dimensional motion.
+
+Observability. With little tilt the readings fill a thin band around one plane; what fixes
+the scale and the offset along the plane normal separately is the band's curvature, the
+sagitta ``s_n^2 / (2 R)`` (``s_n`` the RMS spread of the readings along the normal, ``R``
+the radius). When that is not well above the noise, the algebraic fit trades the offset
+along the normal against the scales (with the horizontal radius), all consistent with
+``|m_cal| = F_ref`` on the band: F looks right while the vector and the hard iron are off
+by up to thousands of nT. Because this error is the fit's noise *bias* (errors in variables,
+independent of the number of samples), it is measured by simulation-extrapolation: the fit is
+repeated on the readings plus and minus one draw of noise of the fit's own residual level
+(the noise variance doubled); the even part of the change, ``(u+ + u-) / 2 - u``, estimates
+how far noise already moved the calibrated vector (the odd part, the random scatter, cancels).
+The fit warns when that exceeds ``ELLIPSOID_BIAS_WARN_FACTOR`` times the radial noise.
 """
 
 from __future__ import annotations
 
-import numpy as np
+from dataclasses import dataclass
 
-from asvsim.calibration.base import Calibrator, FitData
-from asvsim.calibration.geometry import fit_ellipsoid
+import numpy as np
+from numpy.typing import NDArray
+
+from asvsim.calibration.base import SIGMA_FLOOR_REL, Calibrator, FitData
+from asvsim.calibration.diagnostics import warn
+from asvsim.calibration.geometry import Ellipsoid, fit_ellipsoid, fit_plane
+from asvsim.errors import CalibrationError
+
+#: The fit is flagged when its estimated noise bias of the calibrated vector (RMS over the
+#: samples) exceeds this many times the radial noise of the fit.
+ELLIPSOID_BIAS_WARN_FACTOR = 3.0
+#: Seed of the noise draw of the bias estimate (the diagnostic is reproducible).
+NOISE_BIAS_SEED = 0
+
+
+@dataclass(frozen=True)
+class EllipsoidObservability:
+    """How well the survey determines an ellipsoid fit (all in the calibrated unit, nT).
+
+    Attributes
+    ----------
+    radial_noise_nT : float
+        RMS of ``|m_cal| - F_ref`` over the samples.
+    noise_bias_vector_nT : float
+        Simulation-extrapolation estimate of the noise bias of the calibrated vector, RMS
+        over the samples (inf when a refit with the extra noise is no longer an ellipsoid).
+    noise_bias_direction : ndarray (3,)
+        Unit body-frame direction along which that bias mostly lies.
+    curvature_snr : float
+        Sagitta of the readings' band along their plane normal over the noise,
+        ``s_n^2 / (2 R sigma)`` (raw units; dimensionless).
+    """
+
+    radial_noise_nT: float
+    noise_bias_vector_nT: float
+    noise_bias_direction: NDArray
+    curvature_snr: float
+
+
+def _unit_sphere(points: NDArray, ell: Ellipsoid) -> NDArray:
+    """The readings mapped onto the unit sphere by the fitted ellipsoid, (n, 3)."""
+    return (points - ell.centre) @ ell.sphere_map().T
+
+
+def ellipsoid_observability(
+    points: NDArray, ell: Ellipsoid, F_ref_nT: float, seed: int = NOISE_BIAS_SEED
+) -> EllipsoidObservability:
+    """Noise bias and curvature signal of an ellipsoid fit (see the module docstring).
+
+    Parameters
+    ----------
+    points : ndarray (n, 3)
+        The raw readings the ellipsoid was fitted to (raw unit).
+    ell : Ellipsoid
+        The fit.
+    F_ref_nT : float
+        Radius the unit sphere is scaled to (the reference intensity), nT.
+    seed : int
+        Seed of the noise draw.
+
+    Returns
+    -------
+    EllipsoidObservability
+    """
+    u = _unit_sphere(points, ell)
+    rel_noise = float(np.sqrt(np.mean((np.linalg.norm(u, axis=1) - 1.0) ** 2)))
+    radius_raw = float(np.exp(np.mean(np.log(ell.radii))))
+    sigma_raw = rel_noise * radius_raw
+    e = sigma_raw * np.random.default_rng(seed).standard_normal(points.shape)
+    try:
+        u_plus, u_minus = (_unit_sphere(points, fit_ellipsoid(points + s * e)) for s in (1.0, -1.0))
+    except CalibrationError:
+        bias, direction = np.inf, np.full(3, np.nan)
+    else:
+        d = F_ref_nT * (0.5 * (u_plus + u_minus) - u)
+        bias = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
+        direction = np.linalg.eigh(d.T @ d)[1][:, -1]
+        direction = direction * np.sign(direction[np.argmax(np.abs(direction))])
+    spread_normal = float(fit_plane(points).spread[2])
+    snr = spread_normal**2 / (2.0 * radius_raw * max(sigma_raw, np.finfo(float).tiny))
+    return EllipsoidObservability(F_ref_nT * rel_noise, bias, direction, snr)
 
 
 class EllipsoidCalibrator(Calibrator):
@@ -23,7 +115,10 @@ class EllipsoidCalibrator(Calibrator):
     -----
     Minimum: 50 samples, 120 deg of heading coverage and 1 deg of tilt excitation (RMS of
     the roll and pitch standard deviations); below that the quadric is not determined.
-    Warnings below 270 deg of coverage and on weak directions.
+    Warnings below 270 deg of coverage, on weak directions, and when the fit's estimated
+    noise bias of the calibrated vector exceeds ``ELLIPSOID_BIAS_WARN_FACTOR`` times its
+    radial noise (too little tilt for the noise: scale and offset along the plane normal
+    trade off). On the benchmark's 5 nT sensor that happens below about 10 deg of tilt.
     """
 
     name = "ellipsoid"
@@ -43,10 +138,33 @@ class EllipsoidCalibrator(Calibrator):
         self.current_coeffs_ = np.zeros((3, 0))
         self.ellipsoid_ = ell
         diag["condition_number"] = ell.condition_number
+        obs = ellipsoid_observability(data.m, ell, F_ref)
+        self.observability_ = obs
+        diag["ellipsoid_radial_noise_nT"] = obs.radial_noise_nT
+        diag["ellipsoid_noise_bias_vector_nT"] = obs.noise_bias_vector_nT
+        diag["ellipsoid_noise_bias_direction"] = {
+            n: float(c) for n, c in zip(("mag_x", "mag_y", "mag_z"), obs.noise_bias_direction, strict=True)
+        }
+        diag["ellipsoid_curvature_snr"] = obs.curvature_snr
+        noise = max(obs.radial_noise_nT, SIGMA_FLOOR_REL * F_ref)
+        if not obs.noise_bias_vector_nT <= ELLIPSOID_BIAS_WARN_FACTOR * noise:
+            axis = ", ".join(f"{c:+.2f}" for c in obs.noise_bias_direction)
+            warn(
+                "ellipsoid fit poorly observed: refitting with the noise doubled moves the "
+                f"calibrated vector by ~{obs.noise_bias_vector_nT:.3g} nT RMS (more than "
+                f"{ELLIPSOID_BIAS_WARN_FACTOR:g}x the {obs.radial_noise_nT:.3g} nT noise), "
+                f"mostly along body [{axis}]; the readings' curvature out of their plane is "
+                f"{obs.curvature_snr:.2g}x the noise, so scale and offset along the plane normal "
+                "trade off: F can look right while the vector and the hard iron are off by "
+                "more than that. Add tilt excitation or use the affine method",
+                warns,
+            )
 
     def method_parameters(self) -> dict:
-        """Centre and radii of the fitted ellipsoid (nT)."""
+        """Centre and radii of the fitted ellipsoid (nT) and its noise-bias estimate."""
         return {
             "centre_nT": self.ellipsoid_.centre.tolist(),
             "radii_nT": self.ellipsoid_.radii.tolist(),
+            "noise_bias_vector_nT": self.observability_.noise_bias_vector_nT,
+            "curvature_snr": self.observability_.curvature_snr,
         }
