@@ -499,7 +499,17 @@ def run_method(name: str, survey: Survey, log: SurveyLog) -> dict[str, Any]:
     if "joint_iterations" in d:
         row["note"] = (
             f"{d['joint_iterations']} iterations, converged={d['joint_converged']}, "
-            f"last map change {d['joint_map_change_nT'][-1]:.2f} nT"
+            f"last map change {d['joint_map_change_nT'][-1]:.2f} nT, anomalous fraction "
+            f"{d['joint_anomalous_fraction']:.2f}, weight sigma {d['joint_weight_sigma_nT']:.1f} nT, "
+            f"fell back to affine: {d['joint_fell_back_to_affine']}"
+        )
+    if "ellipsoid_noise_bias_vector_nT" in d:
+        warned = any("poorly observed" in w for w in d["warnings"])
+        row["note"] = (
+            f"noise-bias estimate {d['ellipsoid_noise_bias_vector_nT']:.0f} nT "
+            f"({d['ellipsoid_noise_bias_vector_nT'] / d['ellipsoid_radial_noise_nT']:.0f}x the "
+            f"{d['ellipsoid_radial_noise_nT']:.1f} nT noise), curvature SNR "
+            f"{d['ellipsoid_curvature_snr']:.2f}, observability warning: {'yes' if warned else 'no'}"
         )
     return row
 

@@ -220,6 +220,18 @@ def test_ellipsoid_warns_when_low_tilt_trades_scale_against_offset():
     assert any("poorly observed" in w for w in diag["warnings"])
 
 
+def test_ellipsoid_noise_bias_on_a_subset_measures_the_same(monkeypatch):
+    import asvsim.calibration.ellipsoid as ellipsoid_module
+
+    rng = np.random.default_rng(14)
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=typical_distortion(rng))
+    full = fit_quiet("ellipsoid", sv.log).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    monkeypatch.setattr(ellipsoid_module, "MAX_NOISE_BIAS_SAMPLES", 2000)
+    with pytest.warns(CalibrationWarning, match="poorly observed"):
+        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    assert part == pytest.approx(full, rel=0.5)
+
+
 def test_ellipsoid_does_not_warn_on_rich_3d_motion():
     rng = np.random.default_rng(15)
     d = typical_distortion(rng)

@@ -15,10 +15,11 @@ along the normal against the scales (with the horizontal radius), all consistent
 ``|m_cal| = F_ref`` on the band: F looks right while the vector and the hard iron are off
 by up to thousands of nT. Because this error is the fit's noise *bias* (errors in variables,
 independent of the number of samples), it is measured by simulation-extrapolation: the fit is
-repeated on the readings plus and minus one draw of noise of the fit's own residual level
-(the noise variance doubled); the even part of the change, ``(u+ + u-) / 2 - u``, estimates
-how far noise already moved the calibrated vector (the odd part, the random scatter, cancels).
-The fit warns when that exceeds ``ELLIPSOID_BIAS_WARN_FACTOR`` times the radial noise.
+repeated on the readings (at most ``MAX_NOISE_BIAS_SAMPLES`` of them) plus and minus one draw
+of noise of the fit's own residual level (the noise variance doubled); the even part of the
+change, ``(u+ + u-) / 2 - u``, estimates how far noise already moved the calibrated vector
+(the odd part, the random scatter, cancels). The fit warns when that exceeds
+``ELLIPSOID_BIAS_WARN_FACTOR`` times the radial noise.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ from asvsim.errors import CalibrationError
 ELLIPSOID_BIAS_WARN_FACTOR = 3.0
 #: Seed of the noise draw of the bias estimate (the diagnostic is reproducible).
 NOISE_BIAS_SEED = 0
+#: The bias estimate refits at most this many samples (a regular stride; a noise bias does
+#: not shrink with the number of samples, so a subset measures it as well and costs less).
+MAX_NOISE_BIAS_SAMPLES = 20000
 
 
 @dataclass(frozen=True)
@@ -93,13 +97,15 @@ def ellipsoid_observability(
     rel_noise = float(np.sqrt(np.mean((np.linalg.norm(u, axis=1) - 1.0) ** 2)))
     radius_raw = float(np.exp(np.mean(np.log(ell.radii))))
     sigma_raw = rel_noise * radius_raw
-    e = sigma_raw * np.random.default_rng(seed).standard_normal(points.shape)
+    sub = points[:: max(1, -(-len(points) // MAX_NOISE_BIAS_SAMPLES))]
+    e = sigma_raw * np.random.default_rng(seed).standard_normal(sub.shape)
     try:
-        u_plus, u_minus = (_unit_sphere(points, fit_ellipsoid(points + s * e)) for s in (1.0, -1.0))
+        u_sub = u if len(sub) == len(points) else _unit_sphere(sub, fit_ellipsoid(sub))
+        u_plus, u_minus = (_unit_sphere(sub, fit_ellipsoid(sub + s * e)) for s in (1.0, -1.0))
     except CalibrationError:
         bias, direction = np.inf, np.full(3, np.nan)
     else:
-        d = F_ref_nT * (0.5 * (u_plus + u_minus) - u)
+        d = F_ref_nT * (0.5 * (u_plus + u_minus) - u_sub)
         bias = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
         direction = np.linalg.eigh(d.T @ d)[1][:, -1]
         direction = direction * np.sign(direction[np.argmax(np.abs(direction))])
