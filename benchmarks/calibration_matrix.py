@@ -505,11 +505,15 @@ def run_method(name: str, survey: Survey, log: SurveyLog) -> dict[str, Any]:
         )
     if "ellipsoid_noise_bias_vector_nT" in d:
         warned = any("poorly observed" in w for w in d["warnings"])
+        bias, noise = d["ellipsoid_noise_bias_vector_nT"], d["ellipsoid_radial_noise_nT"]
+        est = (
+            f"noise-bias estimate {bias:.0f} nT ({bias / noise:.0f}x the {noise:.1f} nT noise)"
+            if math.isfinite(bias)
+            else f"a refit with the noise doubled is no longer an ellipsoid ({noise:.1f} nT noise)"
+        )
         row["note"] = (
-            f"noise-bias estimate {d['ellipsoid_noise_bias_vector_nT']:.0f} nT "
-            f"({d['ellipsoid_noise_bias_vector_nT'] / d['ellipsoid_radial_noise_nT']:.0f}x the "
-            f"{d['ellipsoid_radial_noise_nT']:.1f} nT noise), curvature SNR "
-            f"{d['ellipsoid_curvature_snr']:.2f}, observability warning: {'yes' if warned else 'no'}"
+            f"{est}, curvature SNR {d['ellipsoid_curvature_snr']:.2f}, "
+            f"observability warning: {'yes' if warned else 'no'}"
         )
     return row
 

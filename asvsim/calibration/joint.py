@@ -39,7 +39,7 @@ error and the anomaly's perpendicular part is everywhere, and the alternation wa
 to end worse than ``affine``. Measured on synthetic box surveys (4 legs of 46 or 116 m, a
 dipole 8-25 m deep beside the northbound leg, 200 nT peak; tests/synthetic_survey.py):
 every case where joint beat affine had at most 0.26 of its samples anomalous (the benchmark
-matrix anomaly case 0.18), every case above 0.35 ended worse than affine (by up to 7x); one
+matrix anomaly case 0.18), every case at 0.35 or above ended worse than affine (up to 8x); one
 case at 0.11 is slightly worse (8.4 against 7.1 nT) and is not caught.
 
 Cross-fitted maps (each block of the track predicted from the others) were measured as
