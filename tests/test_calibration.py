@@ -417,25 +417,30 @@ def _box_over_dipole(leg_s: float, depth_m: float, west_m: float, seed: int = 1)
 
 
 def test_joint_beats_affine_when_a_dipole_is_sampled_on_one_heading():
-    # a physical (curl-free) anomaly: its perpendicular part is as large as its total-field
-    # part, so the weights matter; the plain alternation ends worse than affine here
+    # a physical (curl-free) anomaly beside the northbound leg: its perpendicular part is as
+    # large as its total-field part
     sv, _ = _box_over_dipole(150.0, 20.0, 8.0)
     aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)
     joint = fit_quiet("joint", sv.log)
     jt = evaluate(joint.transform(sv.log), sv.truth)
-    plain = evaluate(fit_quiet("joint", sv.log, anomaly_weight_factor=0.0).transform(sv.log), sv.truth)
     assert jt["F_rmse_nT"] <= 0.6 * aff["F_rmse_nT"]
-    assert jt["F_rmse_nT"] <= 0.5 * plain["F_rmse_nT"]
     assert not joint.diagnostics_["joint_fell_back_to_affine"]
     assert 0.0 < joint.diagnostics_["joint_anomalous_fraction"] < joint.max_anomalous_fraction
     assert joint.diagnostics_["joint_min_weight"] < 0.1 < np.median(joint.weights_)
+    assert joint.to_dict()["method_parameters"]["reference_adjustment"] == "none"
 
 
-def test_joint_weights_help_on_the_crossing_survey():
-    sv, d = _anomaly_case(200.0)
-    weighted = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth)
-    plain = evaluate(fit_quiet("joint", sv.log, anomaly_weight_factor=0.0).transform(sv.log), sv.truth)
-    assert weighted["F_rmse_nT"] <= 0.85 * plain["F_rmse_nT"]
+def test_subtracting_the_map_from_the_reference_absorbs_the_calibration_error():
+    # the reference-adjusting alternation ends far worse than affine on the flank of a dipole
+    # (the map reproduces the heading-tied calibration error along the track); the default,
+    # which only down-weights the anomalous samples, does not
+    sv, _ = _box_over_dipole(150.0, 20.0, 20.0)
+    aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
+    default = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
+    adjusted = fit_quiet("joint", sv.log, adjust_reference=True, max_anomalous_fraction=1.0)
+    adj = evaluate(adjusted.transform(sv.log), sv.truth)["F_rmse_nT"]
+    assert default <= 0.6 * aff < 0.6 * adj
+    assert adjusted.to_dict()["method_parameters"]["reference_adjustment"].startswith("along B_ref")
 
 
 def test_joint_falls_back_to_affine_when_the_anomaly_is_everywhere():

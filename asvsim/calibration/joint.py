@@ -1,55 +1,61 @@
 """Joint calibration and mapping (beyond the seed).
 
 A strong local anomaly under the calibration data is imprinted on a reference-aided fit as
-a bias, most of all when it is sampled mostly on some headings. ``joint`` alternates:
+a bias, most of all when it is sampled mostly on some headings. ``joint`` alternates
+calibration and mapping:
 
 1. calibrate with :class:`~asvsim.calibration.affine.AffineCalibrator`;
 2. map the total-field anomaly ``dF = |m_cal| - F_ref`` along the track with a gridder
    (fitted on at most ``max_map_samples`` samples taken at a regular stride, predicted at
    every sample);
-3. remove the anomaly's median over the samples (a uniform offset over the whole site is
-   not observable: it is indistinguishable from a scale of the calibration, and is assigned
-   to the core field; the median pins it to the quiet background of a local anomaly);
-4. per sample, adjust the reference along its own direction by the mapped anomaly,
-   ``B_ref,i = B_ref (1 + a_i / F_ref)``. A total-field anomaly measures the anomaly vector's
-   projection on the core-field direction; its perpendicular part is invisible in F and is
-   left at zero;
-5. refit with ``r_i = R_i^T B_ref,i``, each sample weighted by
-   ``w_i = sigma^2 / (sigma^2 + kappa a_i^2)`` (see below), and repeat until the RMS change of
-   the mapped anomaly between iterations is below ``tol * F_ref`` (or ``max_iter`` is
-   reached, with a warning).
+3. remove the map's median over the samples (a uniform offset over the whole site is not
+   observable: it is indistinguishable from a scale of the calibration, and is assigned to
+   the core field; the median pins it to the quiet background of a local anomaly): ``a_i``;
+4. refit with sample i weighted by ``w_i = sigma^2 / (sigma^2 + kappa a_i^2)`` (below) and
+   repeat until the RMS change of the map between iterations is below ``tol * F_ref`` (or
+   ``max_iter`` is reached, with a warning).
 
-Why the weights: the total-field map gives only the anomaly vector's projection on the core
-field. Its perpendicular part, of the order of ``|a_i|`` itself for a compact source (about
-equal on the benchmark dipole), stays in the two other residual components of the refit as
-an unmodelled, heading-correlated error, and the map is least accurate where the anomaly is
-strong. The refit therefore treats ``kappa a_i^2`` as extra error variance of sample i
-beside the per-component noise ``sigma^2``: ``sigma`` is the robust (median-absolute-
-deviation) scale of the plain affine fit's residual components, computed once, so it
-reflects the bulk of the survey and not the anomalous part; ``kappa`` is
-``anomaly_weight_factor`` (1: the perpendicular part as large as ``a_i``; 0 disables the
-weights). On a quiet site the map is at the noise level and every weight is close to 1,
-so joint stays equal to ``affine``.
+With ``adjust_reference=True`` the refit also uses the reference adjusted along its own
+direction by the map, ``B_ref,i = B_ref (1 + a_i / F_ref)`` (the issue's first design: the
+total-field map gives the anomaly vector's projection on the core field, its perpendicular
+part is left at zero). That is not the default, because it was measured to be worse: a
+gridder that follows the dense track data reproduces whatever is smooth along the track,
+including the calibration's own heading-tied F error (on the benchmark anomaly case the
+map error at the fixed point was -5 nT heading north, +2.7 nT heading south: exactly the
+calibration error), so subtracting the map from the reference throws away the F
+information of every sample, quiet or not, and leaves the calibration to the residual
+components across the field, which carry the anomaly's unmodelled perpendicular part.
+
+Why the weights: the anomaly's perpendicular part, of the order of ``|a_i|`` for a compact
+source (the RMS ratio is 1.0 on the benchmark dipole), and its along-field part bias every
+residual component of an anomalous sample; a quiet sample is unbiased in all three. The
+refit therefore counts ``kappa a_i^2`` as extra error variance of sample i beside the noise
+``sigma^2``: ``sigma`` is the robust (median-absolute-deviation) scale of the plain affine
+fit's residual components, computed once, so it is the noise of the quiet bulk of the
+survey, not of its anomalous part; ``kappa`` is ``anomaly_weight_factor`` (1: the unmodelled
+vector error as large as ``a_i``). On a quiet site the map is at the noise level, every
+weight is close to 1 and joint equals ``affine``. The map is needed to find the anomalous
+samples: the calibration error itself is attitude-dependent, so a robust fit on the
+residuals alone cannot tell a heading-tied anomaly from it.
 
 The model is a local anomaly on a quiet background (the median pin, the robust ``sigma``
-and the weights all lean on a quiet majority of samples). When the mapped anomaly exceeds
-``sigma`` on more than ``max_anomalous_fraction`` (default 1/3) of the samples, joint warns
-and returns the ``affine`` solution: there the map cannot be told from the calibration
-error and the anomaly's perpendicular part is everywhere, and the alternation was measured
-to end worse than ``affine``. Measured on synthetic box surveys (4 legs of 46 or 116 m, a
-dipole 8-25 m deep beside the northbound leg, 200 nT peak; tests/synthetic_survey.py):
-every case where joint beat affine had at most 0.26 of its samples anomalous (the benchmark
-matrix anomaly case 0.18), every case at 0.35 or above ended worse than affine (up to 8x); one
-case at 0.11 is slightly worse (8.4 against 7.1 nT) and is not caught.
+and the weights lean on a quiet majority). When the map exceeds ``sigma`` on more than
+``max_anomalous_fraction`` (default 1/3) of the samples, joint warns and returns the
+``affine`` solution. Measured on synthetic box surveys (tests/synthetic_survey.py: 4 legs of
+46 or 116 m flown round and round, a dipole 8-25 m deep, 8 or 20 m west of the northbound
+leg, 200 nT peak; 20 cases): joint beat ``affine`` in every case up to a fraction of 0.30
+but one (11.9 against 11.7 nT at 0.20, not caught), the success at 0.41 is lost to the
+fallback, and every case at 0.46 or more ended worse than ``affine`` without it.
 
 Cross-fitted maps (each block of the track predicted from the others) were measured as
-well and were worse: a heading-tied calibration error is the same on every pass over a
-place flown at the same heading, so leaving a pass out does not decorrelate it and only
-loses map resolution (benchmark anomaly case, seed 11: in-sample 7.6 nT, 4 time blocks
-8.0 nT, 8 blocks 10.0 nT).
+well, in the reference-adjusting design, and were worse: a heading-tied calibration error is
+the same on every pass over a place flown at the same heading, so leaving a pass out does
+not decorrelate it and only loses map resolution (benchmark anomaly case, seed 11:
+in-sample 7.6 nT, 4 time blocks 8.0 nT, 8 blocks 10.0 nT).
 
-The plain alternation contracts slowly where the anomaly is strongly tied to heading (a few
-per cent per sweep), so a change-based stop would halt far from the fixed point. The sweeps
+The alternation can contract slowly (a few per cent per sweep in the reference-adjusting
+design where the anomaly is strongly tied to heading), so a change-based stop would halt far
+from the fixed point. The sweeps
 are therefore accelerated (Anderson mixing of the last ``ANDERSON_DEPTH`` iterates, reset when
 a residual grows), and the gridder's hyperparameters are learned on the first map and then
 kept, so every sweep applies the same smoother.
@@ -159,10 +165,15 @@ class JointCalibrator(AffineCalibrator):
         At most this many samples (regular stride) are given to the gridder.
     anomaly_weight_factor : float
         ``kappa`` of the refit weights ``sigma^2 / (sigma^2 + kappa a_i^2)`` (>= 0; 0: all
-        samples weigh the same, the plain alternation).
+        samples weigh the same: ``affine`` itself, or with ``adjust_reference`` the plain
+        reference-adjusting alternation).
     max_anomalous_fraction : float
         When the mapped anomaly exceeds the robust noise scale on more than this fraction of
         the samples, joint warns and returns the ``affine`` solution (1 disables).
+    adjust_reference : bool
+        Also remove the mapped anomaly from the reference, along its direction (the issue's
+        first design; measured worse, see the module docstring). False (default): the map
+        only sets the weights.
 
     Notes
     -----
@@ -182,6 +193,7 @@ class JointCalibrator(AffineCalibrator):
         max_map_samples: int = DEFAULT_MAX_MAP_SAMPLES,
         anomaly_weight_factor: float = DEFAULT_ANOMALY_WEIGHT_FACTOR,
         max_anomalous_fraction: float = DEFAULT_MAX_ANOMALOUS_FRACTION,
+        adjust_reference: bool = False,
     ) -> None:
         super().__init__(use_currents, weak_spread_factor, ridge_factor)
         self.gridder_factory = gridder_factory
@@ -190,6 +202,7 @@ class JointCalibrator(AffineCalibrator):
         self.max_map_samples = max_map_samples
         self.anomaly_weight_factor = anomaly_weight_factor
         self.max_anomalous_fraction = max_anomalous_fraction
+        self.adjust_reference = adjust_reference
 
     def _weights(self, anomaly: NDArray, sigma_nT: float) -> NDArray | None:
         """Refit weights ``sigma^2 / (sigma^2 + kappa a^2)`` (None when kappa is 0)."""
@@ -288,16 +301,20 @@ class JointCalibrator(AffineCalibrator):
         diag["joint_min_weight"] = float(self.weights_.min())
         return sol.observability
 
-    def _refit(self, data: FitData, anomaly: NDArray, sigma_nT: float, diag: dict):
-        """Affine refit against the reference adjusted along itself by ``anomaly`` (n,) nT,
-        weighted by :meth:`_weights`."""
+    def _reference(self, data: FitData, anomaly: NDArray) -> NDArray:
+        """Body-frame reference of the refit: ``r_i`` scaled along itself by the mapped
+        ``anomaly`` (n,) nT when ``adjust_reference``, else ``r_i`` itself."""
+        if not self.adjust_reference:
+            return data.r
         F_ref = float(np.linalg.norm(data.reference))
-        r = data.r * (1.0 + anomaly / F_ref)[:, None]
-        return self._solve(data, r, diag, self._weights(anomaly, sigma_nT))
+        return data.r * (1.0 + anomaly / F_ref)[:, None]
+
+    def _refit(self, data: FitData, anomaly: NDArray, sigma_nT: float, diag: dict):
+        """Affine refit against :meth:`_reference`, weighted by :meth:`_weights`."""
+        return self._solve(data, self._reference(data, anomaly), diag, self._weights(anomaly, sigma_nT))
 
     def _reference_body(self, data: FitData) -> NDArray:
-        F_ref = float(np.linalg.norm(data.reference))
-        return data.r * (1.0 + self.anomaly_nT_ / F_ref)[:, None]
+        return self._reference(data, self.anomaly_nT_)
 
     def method_parameters(self) -> dict:
         """Affine parameters plus the iteration record."""
@@ -308,7 +325,9 @@ class JointCalibrator(AffineCalibrator):
                 "converged": self.converged_,
                 "fell_back_to_affine": self.fell_back_,
                 "anomaly_rms_nT": float(np.sqrt(np.mean(self.anomaly_nT_**2))),
-                "reference_adjustment": "along B_ref by the mapped total-field anomaly",
+                "reference_adjustment": (
+                    "along B_ref by the mapped total-field anomaly" if self.adjust_reference else "none"
+                ),
                 "anomaly_weight_factor": float(self.anomaly_weight_factor),
                 "weight_sigma_nT": self.diagnostics_["joint_weight_sigma_nT"],
                 "min_weight": self.diagnostics_["joint_min_weight"],
