@@ -24,7 +24,8 @@ Methods: 2d, 3d, affine, affine-no-currents, ellipsoid, joint (default GP gridde
 asvsim.mapping; skipped with a printed note when that is unavailable). On the anomaly case
 two diagnostic rows are added: ``joint-tight`` (joint run to a 100x tighter tolerance and up
 to 60 iterations) and ``oracle-F`` (affine fitted against the reference adjusted by the TRUE
-total-field anomaly: the best any scalar-map joint method can reach; it uses the truth).
+total-field anomaly: what subtracting a perfect scalar map from the reference reaches; it
+uses the truth).
 
 Errors: F RMSE (and without its mean: a uniform offset over the site is unobservable), vector
 RMSE, D and I RMSE, hard-iron and matrix recovery (asvsim.calibration.evaluate).
@@ -830,10 +831,11 @@ def anomaly_diagnosis(results: Sequence[CaseResult]) -> str:
         ]
         lines.append(
             f"* {r.case.name}: affine {Fa:.2f} nT; " + "; ".join(parts) + ". `oracle-F` "
-            "bounds what a scalar-map joint method can reach on this survey (it uses the true "
-            "total-field anomaly; the perpendicular part of the anomaly vector stays "
-            "unmodelled); `joint-tight` shows how far the default stopping rule is from "
-            "joint's own fixed point."
+            "is affine against the reference adjusted by the TRUE total-field anomaly: what "
+            "subtracting a perfect scalar map from the reference would reach (the "
+            "perpendicular part of the anomaly vector stays in the fit at full weight, which "
+            "joint's weights avoid); `joint-tight` shows how far the default stopping rule is "
+            "from joint's own fixed point."
         )
     return "\n".join(lines) + ("\n" if lines else "")
 
