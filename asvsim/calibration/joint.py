@@ -288,9 +288,8 @@ class JointCalibrator(AffineCalibrator):
             warn(
                 f"joint: the mapped anomaly exceeds the {sigma_w:.3g} nT noise scale on "
                 f"{100 * frac:.0f} % of the samples (limit {100 * self.max_anomalous_fraction:.0f} "
-                "%): the survey is not a local anomaly on a quiet background, the map cannot "
-                "be told from the calibration error and the anomaly's unmodelled perpendicular "
-                "part is everywhere; returning the affine solution",
+                "%): the survey is not a local anomaly on a quiet background, and the weights "
+                "need a quiet majority of samples; returning the affine solution",
                 warns,
             )
             anomaly = np.zeros(len(anomaly))
