@@ -24,7 +24,8 @@ Methods: 2d, 3d, affine, affine-no-currents, ellipsoid, joint (default GP gridde
 asvsim.mapping; skipped with a printed note when that is unavailable). On the anomaly case
 two diagnostic rows are added: ``joint-tight`` (joint run to a 100x tighter tolerance and up
 to 60 iterations) and ``oracle-F`` (affine fitted against the reference adjusted by the TRUE
-total-field anomaly: the best any scalar-map joint method can reach; it uses the truth).
+total-field anomaly: what subtracting a perfect scalar map from the reference reaches; it
+uses the truth).
 
 Errors: F RMSE (and without its mean: a uniform offset over the site is unobservable), vector
 RMSE, D and I RMSE, hard-iron and matrix recovery (asvsim.calibration.evaluate).
@@ -499,7 +500,21 @@ def run_method(name: str, survey: Survey, log: SurveyLog) -> dict[str, Any]:
     if "joint_iterations" in d:
         row["note"] = (
             f"{d['joint_iterations']} iterations, converged={d['joint_converged']}, "
-            f"last map change {d['joint_map_change_nT'][-1]:.2f} nT"
+            f"last map change {d['joint_map_change_nT'][-1]:.2f} nT, anomalous fraction "
+            f"{d['joint_anomalous_fraction']:.2f}, weight sigma {d['joint_weight_sigma_nT']:.1f} nT, "
+            f"fell back to affine: {d['joint_fell_back_to_affine']}"
+        )
+    if "ellipsoid_noise_bias_vector_nT" in d:
+        warned = any("poorly observed" in w for w in d["warnings"])
+        bias, noise = d["ellipsoid_noise_bias_vector_nT"], d["ellipsoid_radial_noise_nT"]
+        est = (
+            f"noise-bias estimate {bias:.0f} nT ({bias / noise:.0f}x the {noise:.1f} nT noise)"
+            if math.isfinite(bias)
+            else f"a refit with the noise doubled is no longer an ellipsoid ({noise:.1f} nT noise)"
+        )
+        row["note"] = (
+            f"{est}, curvature SNR {d['ellipsoid_curvature_snr']:.2f}, "
+            f"observability warning: {'yes' if warned else 'no'}"
         )
     return row
 
@@ -816,10 +831,11 @@ def anomaly_diagnosis(results: Sequence[CaseResult]) -> str:
         ]
         lines.append(
             f"* {r.case.name}: affine {Fa:.2f} nT; " + "; ".join(parts) + ". `oracle-F` "
-            "bounds what a scalar-map joint method can reach on this survey (it uses the true "
-            "total-field anomaly; the perpendicular part of the anomaly vector stays "
-            "unmodelled); `joint-tight` shows how far the default stopping rule is from "
-            "joint's own fixed point."
+            "is affine against the reference adjusted by the TRUE total-field anomaly: what "
+            "subtracting a perfect scalar map from the reference would reach (the "
+            "perpendicular part of the anomaly vector stays in the fit at full weight, which "
+            "joint's weights avoid); `joint-tight` shows how far the default stopping rule is "
+            "from joint's own fixed point."
         )
     return "\n".join(lines) + ("\n" if lines else "")
 

@@ -16,6 +16,7 @@ from synthetic_survey import (
     Distortion,
     GridSmoother,
     crossing_survey,
+    dipole_anomaly,
     gaussian_anomaly,
     make_survey,
     typical_distortion,
@@ -32,7 +33,9 @@ from asvsim.calibration import (
     fit_ellipsoid,
     heading_coverage_deg,
     kabsch,
+    solve_affine,
 )
+from asvsim.calibration.diagnostics import robust_scale
 from asvsim.errors import CalibrationError, LogFormatError
 from asvsim.geo import UTMProjection
 from asvsim.io import to_jsonable
@@ -195,6 +198,53 @@ def test_ellipsoid_recovers_shape_and_hard_iron_exactly():
     assert ev["F_rmse_nT"] < 1e-4 and ev["vector_rmse_nT"] < 1e-3
 
 
+def test_ellipsoid_warns_when_low_tilt_trades_scale_against_offset():
+    # 2 deg of wave tilt with 5 nT noise: F comes out near the noise, the hard iron along the
+    # readings' plane normal (and with it the vector) is off by thousands of nT
+    rng = np.random.default_rng(14)
+    d = typical_distortion(rng)
+    d.rotvec = np.zeros(3)  # no misalignment: what is left of the vector error is the trade-off
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d)
+    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed"):
+        cal = make("ellipsoid").fit(sv.log, B_REF)
+    diag = cal.diagnostics_
+    ev = evaluate(cal.transform(sv.log), sv.truth, d.truth_params())
+    assert ev["F_rmse_nT"] < 3.0 * NOISE_NT
+    assert ev["hard_iron_error_norm_nT"] > 1000.0 and ev["vector_rmse_nT"] > 1000.0
+    # the estimate is of the right order: a sizeable part of the actual error, far above noise
+    bias = diag["ellipsoid_noise_bias_vector_nT"]
+    assert 100.0 * diag["ellipsoid_radial_noise_nT"] < bias < 2.0 * ev["hard_iron_error_norm_nT"]
+    assert diag["ellipsoid_curvature_snr"] < 1.0
+    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.9  # the plane normal
+    assert diag["ellipsoid_radial_noise_nT"] == pytest.approx(NOISE_NT, rel=0.5)
+    assert any("poorly observed" in w for w in diag["warnings"])
+
+
+def test_ellipsoid_noise_bias_on_a_subset_measures_the_same(monkeypatch):
+    import asvsim.calibration.ellipsoid as ellipsoid_module
+
+    rng = np.random.default_rng(14)
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=typical_distortion(rng))
+    full = fit_quiet("ellipsoid", sv.log).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    monkeypatch.setattr(ellipsoid_module, "MAX_NOISE_BIAS_SAMPLES", 2000)
+    with pytest.warns(CalibrationWarning, match="poorly observed"):
+        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    assert part == pytest.approx(full, rel=0.5)
+
+
+def test_ellipsoid_does_not_warn_on_rich_3d_motion():
+    rng = np.random.default_rng(15)
+    d = typical_distortion(rng)
+    sv = make_survey(rng, n=6000, tilt_deg=25.0, distortion=d)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CalibrationWarning)
+        cal = make("ellipsoid").fit(sv.log, B_REF)
+    diag = cal.diagnostics_
+    assert diag["ellipsoid_noise_bias_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_curvature_snr"] > 30.0
+    assert evaluate(cal.transform(sv.log), sv.truth, d.truth_params())["hard_iron_error_norm_nT"] < 20.0
+
+
 def test_ellipsoid_with_misalignment_recovers_shape_not_rotation():
     rng = np.random.default_rng(13)
     d = typical_distortion(rng)
@@ -352,6 +402,87 @@ def test_joint_no_worse_than_affine_on_a_quiet_site():
     jt = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth, d.truth_params())
     assert jt["F_rmse_nT"] <= 1.02 * aff["F_rmse_nT"]
     assert jt["vector_rmse_nT"] <= 1.02 * aff["vector_rmse_nT"]
+
+
+def _box_over_dipole(leg_s: float, depth_m: float, west_m: float, seed: int = 1):
+    """A box survey (four legs of ``leg_s``, all turns to starboard, flown round and round)
+    with a 200 nT dipole ``depth_m`` below and ``west_m`` west of the northbound leg: the
+    anomaly is sampled almost only heading north."""
+    rng = np.random.default_rng(seed)
+    d = typical_distortion(rng)
+    L = SPEED_MPS * leg_s
+    an = dipole_anomaly((0.5 * L, -west_m, depth_m), 200.0, profile_north_m=(-0.2 * L, 1.2 * L))
+    n = int(round(4 * (leg_s + 15.0) * 10 * 5))  # five laps at 10 Hz (15 s per 90 deg turn)
+    return make_survey(rng, n=n, distortion=d, anomaly=an, tilt_deg=3.0, leg_s=leg_s), d
+
+
+def test_joint_beats_affine_when_a_dipole_is_sampled_on_one_heading():
+    # a physical (curl-free) anomaly beside the northbound leg: its perpendicular part is as
+    # large as its total-field part
+    sv, _ = _box_over_dipole(150.0, 20.0, 8.0)
+    aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)
+    joint = fit_quiet("joint", sv.log)
+    jt = evaluate(joint.transform(sv.log), sv.truth)
+    assert jt["F_rmse_nT"] <= 0.6 * aff["F_rmse_nT"]
+    assert not joint.diagnostics_["joint_fell_back_to_affine"]
+    assert 0.0 < joint.diagnostics_["joint_anomalous_fraction"] < joint.max_anomalous_fraction
+    assert joint.diagnostics_["joint_min_weight"] < 0.1 < np.median(joint.weights_)
+    assert joint.to_dict()["method_parameters"]["reference_adjustment"] == "none"
+
+
+def test_subtracting_the_map_from_the_reference_absorbs_the_calibration_error():
+    # the reference-adjusting alternation ends far worse than affine on the flank of a dipole
+    # (the map reproduces the heading-tied calibration error along the track); the default,
+    # which only down-weights the anomalous samples, does not
+    sv, _ = _box_over_dipole(150.0, 20.0, 20.0)
+    aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
+    default = evaluate(fit_quiet("joint", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
+    adjusted = fit_quiet("joint", sv.log, adjust_reference=True, max_anomalous_fraction=1.0)
+    adj = evaluate(adjusted.transform(sv.log), sv.truth)["F_rmse_nT"]
+    assert default <= 0.6 * aff < 0.6 * adj
+    assert adjusted.to_dict()["method_parameters"]["reference_adjustment"].startswith("along B_ref")
+
+
+def test_joint_falls_back_to_affine_when_the_anomaly_is_everywhere():
+    # a small box on the flank of a broad anomaly: most samples sit on the mapped anomaly
+    sv, _ = _box_over_dipole(60.0, 20.0, 20.0)
+    aff = fit_quiet("affine", sv.log)
+    with pytest.warns(CalibrationWarning, match="returning the affine solution"):
+        joint = make("joint").fit(sv.log, B_REF)
+    assert joint.diagnostics_["joint_fell_back_to_affine"]
+    assert joint.diagnostics_["joint_anomalous_fraction"] > joint.max_anomalous_fraction
+    assert np.allclose(joint.W_, aff.W_) and np.allclose(joint.k_, aff.k_)
+    assert np.all(joint.anomaly_nT_ == 0.0)
+    # the alternation itself would have been worse than affine here
+    kept = fit_quiet("joint", sv.log, max_anomalous_fraction=1.0)
+    assert (
+        evaluate(kept.transform(sv.log), sv.truth)["F_rmse_nT"]
+        > evaluate(aff.transform(sv.log), sv.truth)["F_rmse_nT"]
+    )
+
+
+def test_weighted_affine_equals_repeated_samples():
+    # integer weights are the same problem as the samples repeated that many times (rich
+    # motion: no weak direction, so the ridge, which counts samples, does not act)
+    rng = np.random.default_rng(3)
+    sv = make_survey(rng, n=600, distortion=typical_distortion(rng), tilt_deg=20.0)
+    m, r = sv.log.mag_body_nT, np.einsum("nji,j->ni", sv.log.R_nb, B_REF)
+    w = rng.integers(1, 4, len(m)).astype(float)
+    got = solve_affine(m, r, weights=w)
+    assert got.n_penalised == 0
+    rep = solve_affine(np.repeat(m, w.astype(int), axis=0), np.repeat(r, w.astype(int), axis=0))
+    assert np.allclose(got.W, rep.W, atol=1e-10) and np.allclose(got.k, rep.k, atol=1e-6)
+    assert np.allclose(solve_affine(m, r, weights=np.full(len(m), 7.0)).W, solve_affine(m, r).W, atol=1e-12)
+    with pytest.raises(CalibrationError, match="weights"):
+        solve_affine(m, r, weights=np.r_[0.0, w[1:]])
+
+
+def test_robust_scale_ignores_a_minority_of_outliers():
+    rng = np.random.default_rng(4)
+    x = rng.normal(0.0, 5.0, (20000, 3))
+    x[:2000] += 300.0  # a tenth of the samples on a strong anomaly
+    assert robust_scale(x) == pytest.approx(5.0 * 1.1, rel=0.1)  # a 10 % contamination widens it a little
+    assert robust_scale(rng.normal(2.0, 5.0, 20000)) == pytest.approx(5.0, rel=0.03)
 
 
 # --------------------------------------------------------------------------- diagnostics
