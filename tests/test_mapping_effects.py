@@ -194,3 +194,28 @@ def test_build_map_uses_the_heading_model_for_the_gp_only():
         heading_deg=heading, resolution_m=5.0, return_gridders=True,
     )  # fmt: skip
     assert "F_nT" in ds2
+
+
+def test_auto_kernel_with_every_kernel_hyperparameter_fixed_is_se():
+    rng = np.random.default_rng(7)
+    X = rng.uniform(0, 300, (700, 2))
+    y = draw(rng, X, 30.0, 10.0, "matern32") + 0.5 * rng.standard_normal(len(X))
+    q = rng.uniform(0, 300, (200, 2))
+    # one component (noise fixed too, and noise learned), two components, optimize off
+    for kw in (
+        dict(length_scale_m=20.0, signal_std_nT=10.0, noise_std_nT=0.5),
+        dict(length_scale_m=20.0, signal_std_nT=10.0),
+        dict(length_scale_m=(8.0, 40.0), signal_std_nT=(3.0, 10.0)),
+        dict(optimize=False),
+    ):
+        auto = GPGridder(thin_cell_fraction=None, rng=0, **kw).fit(X, y)
+        se = GPGridder(thin_cell_fraction=None, rng=0, kernel="se", **kw).fit(X, y)
+        assert auto.kernel_ == "se", kw
+        ma, sa = auto.predict(q, return_std=True)
+        ms, ss = se.predict(q, return_std=True)
+        np.testing.assert_allclose(ma, ms, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sa, ss, rtol=0, atol=1e-9)
+    # a learned length scale with a fixed std still compares the families
+    assert GPGridder(signal_std_nT=10.0, components=1, thin_cell_fraction=None, rng=0).fit(X, y).kernel_ == (
+        "matern32"
+    )

@@ -172,8 +172,10 @@ def thin_by_cells(
 
 #: Correlation families of the kernel components: squared exponential and Matern 3/2, 5/2.
 KERNELS = ("se", "matern32", "matern52")
-#: Families compared by marginal likelihood when the kernel is "auto".
+#: Families compared by marginal likelihood when the kernel is "auto" (and a length scale or
+#: signal std is learned; otherwise "auto" is ``AUTO_FALLBACK``).
 AUTO_KERNELS = ("se", "matern32")
+AUTO_FALLBACK = "se"
 
 
 def _corr(sqdist: NDArray, ell: float, kind: str) -> NDArray:
@@ -421,7 +423,7 @@ def _axis_weights(x: NDArray, bounds: NDArray, i: int, h: float) -> NDArray:
 
 
 class GPGridder:
-    """Gaussian-process gridder (squared-exponential kernel plus noise).
+    """Gaussian-process gridder (SE or Matern kernel, optional random effects, plus noise).
 
     Parameters
     ----------
@@ -435,7 +437,7 @@ class GPGridder:
         Fix the white-noise std (units of the values); None learns it. When all are given
         no optimisation runs.
     components : {1, 2}
-        Squared-exponential components of the kernel. 1 is the single-scale model. 2
+        Components of the kernel (one correlation family, see ``kernel``). 1 is the single-scale model. 2
         (default) adds a second component with a longer length scale; it is kept only when
         it raises the log marginal likelihood of the hyperparameter subsample by more than
         the BIC penalty of its two extra parameters, ``ln(n_hyper_used)`` nats (and when
@@ -479,6 +481,17 @@ class GPGridder:
     coarse_cell_fraction : float
         Two components, tiles only: cell side of the coarse margin averages, as a fraction
         of ``l_2``.
+    kernel : {"auto", "se", "matern32", "matern52"}
+        Correlation family of the kernel components. "auto" (default) fits the
+        one-component model with each of :data:`AUTO_KERNELS` and keeps the family of the
+        higher log marginal likelihood, **only when the kernel is learned** (``optimize`` and
+        a length scale or signal std left free); when both are fixed (one component or two)
+        or ``optimize`` is False, "auto" means :data:`AUTO_FALLBACK` ("se"). ``kernel_``
+        records the family used.
+    effect_std_nT : sequence of float or None
+        Fix the prior std of each random-effects group (one per group of the ``effects``
+        given to ``fit``, in the units of the values: nT for F maps, **degrees** for D and I
+        maps); None learns them.
     blas_threads : int or None
         BLAS threads during fit and predict (see :func:`blas_threads`); None leaves the
         library default.
@@ -498,6 +511,12 @@ class GPGridder:
         The combined prior std of the field, ``sqrt(sum s_k^2)``.
     noise_std_nT_, mean_ : float
         White-noise std and the GLS prior mean (units of the values).
+    kernel_ : str
+        Correlation family used ("se", "matern32" or "matern52").
+    effect_stds_nT_ : dict of str to float
+        Learned (or fixed) prior std of each random-effects group, in the units of the
+        values (nT for F maps, degrees for D and I maps despite the name); empty without
+        effects.
     log_marginal_likelihood_, log_marginal_likelihood_refined_ : float
         Of the hyperparameter subsample and of the refinement's cell averages.
     scheme_, n_train_, n_tiles_, n_capped_tiles_, thin_cell_m_, fit_time_s_
@@ -686,7 +705,7 @@ class GPGridder:
         self._ell_bounds = (ell_lo, 10 * ell_hi)
         b_s, b_l, b_n = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi]), np.log(NOISE_VAR_BOUNDS)
         free_n = self.noise_std_nT is None
-        kinds = AUTO_KERNELS if self.kernel == "auto" else (self.kernel,)
+        kinds = self._candidate_kernels(ell_fix, sig_fix)
         if n_comp == 1 or ell_fix is None or sig_fix is None or not self.optimize:
             # the one-component model (also the start of the two-component search); with
             # kernel "auto" per family, the family of the highest marginal likelihood is kept
@@ -731,7 +750,7 @@ class GPGridder:
                 fits.append((self._nll(best, D2, ys_c), kind, best))
             _v, self.kernel_, best = min(fits, key=lambda t: t[0])
         else:
-            self.kernel_ = kinds[0]
+            self.kernel_ = kinds[0]  # both components fixed: one candidate (see above)
         if n_comp == 2:
             best1 = best if (ell_fix is None or sig_fix is None or not self.optimize) else None
             best = self._learn_two(best1, ell_fix, sig_fix, noise_p, s2_0, (ell_lo, ell_hi), D2, ys_c)
@@ -752,6 +771,17 @@ class GPGridder:
         self.mean_ = float(mu * scale + self._offset) if self.mean is None else float(self.mean)
         self.log_marginal_likelihood_ = float(-nll - ys.size * np.log(scale))
         self.n_hyper_used_ = int(ys.size)
+
+    def _candidate_kernels(self, ell_fix: NDArray | None, sig_fix: NDArray | None) -> tuple[str, ...]:
+        """Correlation families to fit: the given one, or with ``kernel="auto"`` the
+        :data:`AUTO_KERNELS` when the kernel itself is learned (``optimize`` and a length
+        scale or signal std left free), else :data:`AUTO_FALLBACK`. Comparing families
+        with every kernel hyperparameter fixed would let the likelihood reinterpret values
+        the user gave in one family's units."""
+        if self.kernel != "auto":
+            return (self.kernel,)
+        learned = self.optimize and (ell_fix is None or sig_fix is None)
+        return AUTO_KERNELS if learned else (AUTO_FALLBACK,)
 
     def _learn_two(self, best1, ell_fix, sig_fix, noise_p, s2_0, ell_range, D2, y) -> NDArray:
         """Two-component hyperparameters: started from the one-component fit ``best1`` paired
