@@ -219,3 +219,26 @@ def test_auto_kernel_with_every_kernel_hyperparameter_fixed_is_se():
     assert GPGridder(signal_std_nT=10.0, components=1, thin_cell_fraction=None, rng=0).fit(X, y).kernel_ == (
         "matern32"
     )
+
+
+def test_tiles_and_exact_agree_on_the_std_with_effects():
+    """Same hyperparameters, mean estimated: the tiles carry the joint error of the mean and
+    the effect coefficients, so their std is the exact scheme's (means agree up to the
+    unobservable common level)."""
+    xy, y, track, heading, q, _truth, _err = two_track_survey(2)
+    eff = heading_effects(heading, track)
+    learned = GPGridder(rng=0, scheme="exact", thin_cell_fraction=None).fit(xy, y, effects=eff)
+    out = {}
+    for scheme in ("exact", "tiles"):
+        g = learned.frozen()
+        g.mean, g.scheme, g.tile_max_samples = None, scheme, 600
+        g.fit(xy, y, effects=eff)
+        assert g.scheme_ == scheme
+        out[scheme] = g.predict(q, return_std=True)
+    (me, se), (mt, st) = out["exact"], out["tiles"]
+    ratio = st / se
+    assert 0.9 < np.median(ratio) < 1.1
+    assert np.all((ratio > 0.85) & (ratio < 1.15))
+    d = mt - me
+    assert np.sqrt(np.mean((d - d.mean()) ** 2)) < 0.1 * np.mean(se)
+    assert abs(d.mean()) < np.mean(se)

@@ -42,7 +42,10 @@ blended mean when tile errors are correlated. Query points farther than
 Predictive standard deviations are those of the noise-free field ``mu + f`` (not of a new
 noisy sample) and include the uncertainty of the estimated mean ``mu`` (universal kriging
 with a constant trend: GLS on all thinned samples for the exact solve, on the
-hyperparameter subsample for the tiles, which overstates it slightly there).
+hyperparameter subsample for the tiles, which overstates it slightly there). With random
+effects the tiles instead subtract one joint GLS estimate of the mean shift and the effect
+coefficients (on at most ``EFFECT_SOLVE_MAX`` thinned samples) and add its joint error
+covariance to every tile's variance, the same quantity the exact solve has.
 """
 
 from __future__ import annotations
@@ -312,10 +315,14 @@ class _ExactGP:
     kriging with a constant trend). ``H`` (rows of the random-effects design, one per
     sample) with column prior variances ``h_var`` adds ``H diag(h_var) H^T`` to the
     covariance of the samples only: the effects are errors of the samples, not part of the
-    field predicted. ``plug_H`` with ``plug_P`` instead marks effects already subtracted
-    with an estimate whose error has covariance ``plug_P``: the predictive variance gains
-    ``a^T plug_P a`` with ``a = k^T K^-1 plug_H`` (the error of the estimate carried
-    through the kriging weights).
+    field predicted. ``plug_H`` with ``plug_P`` instead marks fixed-design terms already
+    subtracted with an estimate whose error has covariance ``plug_P`` (the tiles: the mean
+    shift and the effect coefficients, estimated jointly once for the whole survey):
+    the prediction is ``plug_h0^T theta + k^T K^-1 (r - plug_H theta)``, so its error
+    carries ``g^T (theta_hat - theta)`` with ``g = plug_h0 - plug_H^T K^-1 k``, and the
+    predictive variance gains ``g^T plug_P g`` (``plug_h0`` is the design row of the
+    predicted quantity: 1 for the mean shift, 0 for the effects, which are errors of the
+    samples; zeros when None).
     """
 
     X: NDArray
@@ -329,6 +336,7 @@ class _ExactGP:
     h_var: NDArray | None = field(default=None, repr=False)
     plug_H: NDArray | None = field(default=None, repr=False)
     plug_P: NDArray | None = field(default=None, repr=False)
+    plug_h0: NDArray | None = field(default=None, repr=False)
     mu_var: float = 0.0
     n_coarse: int = 0
     estimate_shift: bool = False
@@ -374,7 +382,11 @@ class _ExactGP:
         far away from every sample."""
         m = Xq.shape[0]
         mean = np.full(m, self.delta)
-        var = np.full(m, self.s2 + self.mu_var) if return_std else None
+        h0 = None
+        if self.plug_H is not None:
+            h0 = np.zeros(self.plug_H.shape[1]) if self.plug_h0 is None else self.plug_h0
+        prior_var = self.s2 + self.mu_var + (0.0 if h0 is None else float(h0 @ self.plug_P @ h0))
+        var = np.full(m, prior_var) if return_std else None
         n = self.X.shape[0]
         if n == 0 or m == 0:
             return mean, (np.sqrt(var) if return_std else None)
@@ -393,7 +405,7 @@ class _ExactGP:
                 trend = 1.0 - Ks @ self.k1
                 var[idx] = np.maximum(self.s2 - np.einsum("ij,ij->j", V, V), 0.0) + trend**2 * self.mu_var
                 if self.kh is not None:
-                    a = Ks @ self.kh
+                    a = h0 - Ks @ self.kh
                     var[idx] += np.einsum("ij,jk,ik->i", a, self.plug_P, a)
         return mean, (np.sqrt(var) if return_std else None)
 
@@ -1030,14 +1042,21 @@ class GPGridder:
         else:
             self.scheme_ = "tiles"
             r = yt - mu_s
-            h_var = self._h_var
+            plug = None
             if Ht is not None:
-                # one global estimate of the effects, subtracted everywhere (estimated per
-                # tile, the unobservable common constant would differ from tile to tile);
-                # its error covariance enters each tile's predictive variance
-                beta, h_var = self._global_effects(Xt, r, noise, Ht, rng)
-                r = r - Ht @ beta
-            self._fit_tiles(Xt, r, noise, far, rng, layout, Ht, h_var)
+                # one global estimate of the mean shift and the effects together, subtracted
+                # everywhere (estimated per tile, the unobservable common constant would
+                # differ from tile to tile); their joint error covariance enters each tile's
+                # predictive variance
+                F = Ht if self.mean is not None else np.column_stack([np.ones(r.size), Ht])
+                theta, P = self._global_effects(Xt, r, noise, F, rng)
+                r = r - F @ theta
+                h0 = np.zeros(F.shape[1])
+                if self.mean is None:
+                    h0[0] = 1.0
+                    self.mean_ += float(theta[0]) * self._scale
+                plug = (F, P, h0)
+            self._fit_tiles(Xt, r, noise, far, rng, layout, plug)
         self.fit_time_s_ = time.perf_counter() - t0
         return self
 
@@ -1063,24 +1082,29 @@ class GPGridder:
         return bounds, nt, h, tiles, T
 
     def _global_effects(
-        self, X: NDArray, r: NDArray, noise: NDArray, H: NDArray, rng: np.random.Generator
+        self, X: NDArray, r: NDArray, noise: NDArray, F: NDArray, rng: np.random.Generator
     ) -> tuple[NDArray, NDArray]:
-        """Posterior mean and covariance of the effect coefficients from at most
-        ``EFFECT_SOLVE_MAX`` thinned samples drawn at random over the whole survey (standardised
-        units): ``beta = B H^T K^-1 r`` and ``P = B - B H^T K^-1 H B`` with ``B`` the prior."""
+        """Joint posterior mean and covariance of the fixed-design coefficients ``theta``:
+        the mean shift (flat prior) when ``F`` has one more column than the effects design,
+        and the effect coefficients (prior ``N(0, B)``, ``B = diag(h_var)``), from at most
+        ``EFFECT_SOLVE_MAX`` thinned samples drawn at random over the whole survey
+        (standardised units). With ``K`` the covariance of the field plus noise and ``W^-1``
+        the prior precision (0 for the shift, ``B^-1`` for the effects):
+        ``P = (F^T K^-1 F + W^-1)^-1`` and ``theta = P F^T K^-1 r``."""
         idx = np.arange(r.size)
         if idx.size > EFFECT_SOLVE_MAX:
             idx = np.sort(rng.choice(idx, size=EFFECT_SOLVE_MAX, replace=False))
-        Hs = H[idx]
+        Fs = F[idx]
         K = _kernel(cdist(X[idx], X[idx], "sqeuclidean"), self._s2s, self._ells, self.kernel_)
-        K += _effects_cov(Hs, self._h_var)
         K[np.diag_indices_from(K)] += noise[idx] + JITTER * sum(self._s2s)
         L = cholesky(K, lower=True, check_finite=False)
-        BHt = self._h_var[:, None] * Hs.T
-        A = cho_solve((L, True), np.column_stack([r[idx], BHt.T]), check_finite=False)
-        beta = BHt @ A[:, 0]
-        P = np.diag(self._h_var) - BHt @ A[:, 1:]
-        return beta, 0.5 * (P + P.T)
+        KF = cho_solve((L, True), np.column_stack([r[idx], Fs]), check_finite=False)
+        prior_prec = np.zeros(F.shape[1])
+        prior_prec[F.shape[1] - self._h_var.size :] = 1.0 / self._h_var
+        A = Fs.T @ KF[:, 1:] + np.diag(prior_prec)
+        P = np.linalg.inv(0.5 * (A + A.T))
+        theta = P @ (Fs.T @ KF[:, 0])
+        return theta, 0.5 * (P + P.T)
 
     def _fit_tiles(
         self,
@@ -1090,10 +1114,13 @@ class GPGridder:
         far: float,
         rng,
         layout,
-        H: NDArray | None = None,
-        h_var: NDArray | None = None,
+        plug: tuple[NDArray, NDArray, NDArray] | None = None,
     ) -> None:
+        """Fit one exact GP per tile; ``plug = (F, P, h0)`` are the design, joint error
+        covariance and query design row of the terms already subtracted from ``r`` (see
+        :class:`_ExactGP`); with them the tiles' own mean variance is not added again."""
         bounds, nt, h, tiles, T = layout
+        H = None if plug is None else plug[0]
         cap = int(self.tile_max_samples)
         gps, n_capped = [], 0
         n_cols = 0 if H is None else H.shape[1]
@@ -1116,8 +1143,9 @@ class GPGridder:
                     far,
                     kind=self.kernel_,
                     plug_H=None if H is None else np.vstack([H[idx], Hc]),
-                    plug_P=h_var,
-                    mu_var=self._mu_var,
+                    plug_P=None if plug is None else plug[1],
+                    plug_h0=None if plug is None else plug[2],
+                    mu_var=self._mu_var if plug is None or self.mean is not None else 0.0,
                     n_coarse=rc.size,
                 ).fit(keep_factor=False)
             )
@@ -1236,7 +1264,7 @@ class GPGridder:
         if pad >= self.margin_length_scales * min(self._ells) or gp.X.shape[0] == 0:
             return _ExactGP(
                 gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, gp.kind, gp.H, gp.h_var,
-                gp.plug_H, gp.plug_P, mu_var=gp.mu_var,
+                gp.plug_H, gp.plug_P, gp.plug_h0, mu_var=gp.mu_var,
             ).fit(True)  # fmt: skip
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
@@ -1248,7 +1276,7 @@ class GPGridder:
         pH = None if gp.plug_H is None else gp.plug_H[m]
         return _ExactGP(
             X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, gp.kind, H, gp.h_var,
-            pH, gp.plug_P, mu_var=gp.mu_var,
+            pH, gp.plug_P, gp.plug_h0, mu_var=gp.mu_var,
         ).fit(True)  # fmt: skip
 
     def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
