@@ -242,3 +242,28 @@ def test_tiles_and_exact_agree_on_the_std_with_effects():
     d = mt - me
     assert np.sqrt(np.mean((d - d.mean()) ** 2)) < 0.1 * np.mean(se)
     assert abs(d.mean()) < np.mean(se)
+
+
+def test_cross_validate_refuses_missing_effects_and_all_failed_folds():
+    from asvsim.mapping import segment_lines
+    from asvsim.mapping.evaluate import cross_validate
+
+    rng = np.random.default_rng(4)
+    a, _ = lawnmower(100, 100, 25, 2.0)
+    xy = np.vstack([a, a[:, ::-1]])
+    track = np.repeat([0, 1], len(a))
+    heading = course_over_ground_deg(xy, track)
+    eff = heading_effects(heading, track)
+    y = np.sin(xy[:, 0] / 30.0) * 10.0 + eff.design @ rng.normal(0, 3.0, eff.design.shape[1])
+    g = GPGridder(30.0, 10.0, 0.3, effect_std_nT=(3.0, 3.0, 3.0), rng=0).fit(xy, y, effects=eff)
+    seg = segment_lines(xy, group=track)
+    cv = cross_validate(g, xy, y, seg, 25.0, np.random.default_rng(0), effects=eff)
+    assert cv["random_kfold"]["n_held_out"] == len(y) and cv["random_kfold"]["n_failed_folds"] == 0
+    assert np.isfinite(cv["leave_one_line_out"]["rmse_nT"])
+    with pytest.raises(MappingError, match="effects="):
+        cross_validate(g, xy, y, seg, 25.0, np.random.default_rng(0))
+    # effects of another shape: every fold's fit fails, which is an error, not NaN scores
+    with pytest.raises(MappingError, match="every one of"):
+        cross_validate(
+            g, xy, y, seg, 25.0, np.random.default_rng(0), effects=heading_effects(heading, track, 1)
+        )

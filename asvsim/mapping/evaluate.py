@@ -21,7 +21,15 @@ ways, because on survey lines each misjudges the real map error (METHODS.md):
   ``MAX_LINE_FOLDS`` lines drawn at random.
 
 CV errors compare predictions with noisy samples, so they include the sample noise; for
-the GP ``rmse_minus_noise`` subtracts the learned noise variance. Hyperparameters stay at
+the GP ``rmse_minus_noise`` subtracts the learned noise variance, and the coverage uses
+``sqrt(std^2 + sigma_n^2)``, the map's std and the noise only. **With random effects this
+coverage is too low by construction**: the map predicts the field without the effects, so
+each held-out sample keeps its own heading error, which neither term contains (on a
+two-track synthetic survey with 5 nT heading errors: 0.34 / 0.52 at 68 / 95 %). Adding
+the effects' prior variance instead overshoots (0.98 / 1.00 there: the training samples
+of the same track identify most of it); a sample-level predictive (field plus the
+estimated effect, with their joint posterior) is not implemented. Judge the coverage of a
+map with effects against a truth, not against these numbers. Hyperparameters stay at
 the values learned on all data (``gridder.frozen()``), a slight optimism.
 """
 
@@ -181,10 +189,18 @@ def evaluate_map(
 
 
 # --------------------------------------------------------------------------- cross-validation
-def _score(pred: NDArray, std: NDArray, y: NDArray, noise: float | None, unit: str) -> dict:
+def _score(
+    pred: NDArray, std: NDArray, held: NDArray, n_failed: int, y: NDArray, noise: float | None, unit: str
+) -> dict:
+    """Scores of the held-out samples (``held``) of one CV scheme (see :func:`_run_folds`)."""
+    pred, std, y = pred[held], std[held], y[held]
     ok = np.isfinite(pred)
     e = pred[ok] - y[ok]
-    res = {"n_held_out": int(y.size), "fraction_predicted": float(ok.mean()) if y.size else 0.0}
+    res = {
+        "n_held_out": int(y.size),
+        "fraction_predicted": float(ok.mean()) if y.size else 0.0,
+        "n_failed_folds": int(n_failed),
+    }
     res.update({k: v for k, v in _stats(e, unit).items() if k != "n_cells"})
     if noise is not None and e.size:
         r2 = np.mean(e**2) - noise**2
@@ -197,27 +213,43 @@ def _score(pred: NDArray, std: NDArray, y: NDArray, noise: float | None, unit: s
 
 def _run_folds(
     gridder, xy: NDArray, y: NDArray, folds: list[NDArray], effects=None
-) -> tuple[NDArray, NDArray, NDArray]:
+) -> tuple[NDArray, NDArray, NDArray, int]:
+    """Refit the frozen gridder without each fold and predict it.
+
+    Returns the predictions and the map's std at the held-out samples, the held-out mask
+    and the number of folds whose fit failed.
+
+    Raises
+    ------
+    MappingError
+        When every fold that was tried failed (the first failure's message).
+    """
     pred = np.full(y.size, np.nan)
     std = np.full(y.size, np.nan)
     held = np.zeros(y.size, bool)
+    errors: list[str] = []
+    tried = 0
     for test in folds:
         train = np.ones(y.size, bool)
         train[test] = False
         if train.sum() < 10 or test.size == 0:
             continue
+        tried += 1
         g = gridder.frozen()
         try:
             if effects is None:
                 g.fit(xy[train], y[train])
             else:
                 g.fit(xy[train], y[train], effects=effects.take(np.flatnonzero(train)))
-        except MappingError:
+        except MappingError as exc:
+            errors.append(str(exc))
             continue
         m, s = g.predict(xy[test], return_std=True)
         pred[test], std[test] = m, s
         held[test] = True
-    return pred, std, held
+    if tried and len(errors) == tried:
+        raise MappingError(f"cross-validation: every one of {tried} folds failed to fit: {errors[0]}")
+    return pred, std, held, len(errors)
 
 
 def cross_validate(
@@ -264,6 +296,16 @@ def cross_validate(
     xy = np.asarray(xy, float)
     y = np.asarray(values, float)
     seg = np.asarray(segments, int)
+    fitted_effects = getattr(gridder, "effect_stds_nT_", None)
+    if effects is None and fitted_effects:
+        raise MappingError(
+            "cross_validate: the gridder was fitted with random effects "
+            f"({', '.join(fitted_effects)}); pass the same effects= (one row per sample)"
+        )
+    if effects is not None and effects.design.shape[0] != y.size:
+        raise MappingError(
+            f"cross_validate: effects have {effects.design.shape[0]} rows for {y.size} samples"
+        )
     stride = max(1, int(np.ceil(y.size / max_samples)))
     xy, y, seg = xy[::stride], y[::stride], seg[::stride]
     effects = None if effects is None else effects.take(np.arange(0, effects.design.shape[0], stride))
@@ -273,8 +315,7 @@ def cross_validate(
 
     perm = rng.permutation(n)
     folds = [perm[k::n_folds] for k in range(n_folds)]
-    p, s, h = _run_folds(gridder, xy, y, folds, effects)
-    out["random_kfold"] = _score(p[h], s[h], y[h], noise, unit)
+    out["random_kfold"] = _score(*_run_folds(gridder, xy, y, folds, effects), y, noise, unit)
 
     extent = float(np.hypot(*np.ptp(xy, axis=0)))
     spacing = line_spacing_m if line_spacing_m and np.isfinite(line_spacing_m) else 0.0
@@ -284,15 +325,15 @@ def cross_validate(
     inv = inv.ravel()
     fold_of_block = rng.permutation(inv.max() + 1) % n_folds
     f = fold_of_block[inv]
-    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(f == k) for k in range(n_folds)], effects)
-    out["spatial_blocks"] = _score(p[h], s[h], y[h], noise, unit)
+    blocks = [np.flatnonzero(f == k) for k in range(n_folds)]
+    out["spatial_blocks"] = _score(*_run_folds(gridder, xy, y, blocks, effects), y, noise, unit)
     out["spatial_blocks"]["block_size_m"] = block
 
     on = survey_lines(xy, seg)
     lines = np.unique(seg[on])
     if lines.size > max_line_folds:
         lines = np.sort(rng.choice(lines, size=max_line_folds, replace=False))
-    p, s, h = _run_folds(gridder, xy, y, [np.flatnonzero(seg == k) for k in lines], effects)
-    out["leave_one_line_out"] = _score(p[h], s[h], y[h], noise, unit)
+    line_folds = [np.flatnonzero(seg == k) for k in lines]
+    out["leave_one_line_out"] = _score(*_run_folds(gridder, xy, y, line_folds, effects), y, noise, unit)
     out["leave_one_line_out"]["n_lines"] = int(lines.size)
     return out
