@@ -480,7 +480,7 @@ def test_cross_validation_random_is_optimistic():
 
 
 # ----------------------------------------------------------------------------- CLI
-def _write_survey(tmp_path, rng, n_files=2, spacing=25.0, nan_F=False):
+def _write_survey(tmp_path, rng, n_files=2, spacing=25.0, nan_F=False, yaw_nan_every=None):
     utm, xy, lid, field, F = _survey(rng, spacing=spacing, step=3.0, size=150.0)
     lat, lon = utm.inverse(xy[:, 0], xy[:, 1])
     if nan_F:
@@ -503,10 +503,55 @@ def _write_survey(tmp_path, rng, n_files=2, spacing=25.0, nan_F=False):
                 "F_ref_nT": np.full(idx.size, 49800.0),
                 "easting_m": xy[idx, 0],
                 "northing_m": xy[idx, 1],
+                **({} if yaw_nan_every is None else {"yaw_deg": _yaw_with_nans(idx.size, yaw_nan_every)}),
             },
         )
         paths.append(str(p))
     return paths, utm, field
+
+
+def _yaw_with_nans(n, every):
+    yaw = np.zeros(n)
+    yaw[::every] = np.nan
+    return yaw
+
+
+def test_load_samples_filters_the_heading_only_when_it_is_used(tmp_path):
+    from asvsim.commands.map import load_samples
+
+    paths, _utm, _f = _write_survey(tmp_path, np.random.default_rng(11), n_files=1, yaw_nan_every=4)
+    n = len(np.loadtxt(paths[0], delimiter=",", skiprows=1, usecols=1))
+    gp = load_samples(paths, use_heading=True)
+    assert gp["n_dropped"] == len(range(0, n, 4)) and np.all(np.isfinite(gp["yaw_deg"]))
+    other = load_samples(paths, use_heading=False)
+    assert other["n_dropped"] == 0 and other["yaw_deg"] is None and other["F_nT"].size == n
+    nan_dir = tmp_path / "nan"
+    nan_dir.mkdir()
+    allnan, _u, _f = _write_survey(nan_dir, np.random.default_rng(11), n_files=1, yaw_nan_every=1)
+    with pytest.raises(MappingError, match="F_ref_nT and yaw_deg"):
+        load_samples(allnan, use_heading=True)
+    assert load_samples(allnan, use_heading=False)["n_dropped"] == 0
+
+
+def test_cli_map_kernel_and_no_heading_model_options(tmp_path):
+    from asvsim.commands.map import KERNEL_CHOICES
+    from asvsim.mapping.gp import KERNELS
+
+    assert set(KERNEL_CHOICES) == {"auto", *KERNELS}
+    paths, _utm, _f = _write_survey(tmp_path, np.random.default_rng(12), n_files=2, yaw_nan_every=5)
+    out = tmp_path / "se"
+    opts = ["--resolution-m", "5", "--no-cv"]
+    assert main(["map", *paths, "--out", str(out), *opts, "--kernel", "se", "--no-heading-model"]) == 0
+    m = json.loads((out / "map_metrics.json").read_text())
+    assert m["kernel"] == "se" and m["heading_error_model"] is None
+    assert m["gridders"]["anomaly"]["kernel"] == "se" and m["gridders"]["anomaly"]["effect_stds_nT"] == {}
+    assert m["n_dropped_nonfinite"] == 0  # NaN yaw matters only to the heading model
+    out2 = tmp_path / "default"
+    assert main(["map", *paths, "--out", str(out2), *opts]) == 0
+    m2 = json.loads((out2 / "map_metrics.json").read_text())
+    assert m2["kernel"] == "auto" and m2["heading_error_model"]["heading_source"] == "yaw_deg"
+    assert set(m2["gridders"]["anomaly"]["effect_stds_nT"]) == {"constant", "heading_1", "heading_2"}
+    assert m2["n_dropped_nonfinite"] > 0
 
 
 def test_cli_map_writes_everything(tmp_path, capsys):

@@ -32,6 +32,8 @@ HEADING_COLUMN = "yaw_deg"
 #: Gridding methods offered (the keys of ``asvsim.mapping.GRIDDERS``; kept literal so the
 #: CLI starts without importing the mapping machinery, a test checks they agree).
 METHODS = ("gp", "linear", "spline")
+#: GP kernel families offered (``asvsim.mapping.gp.KERNELS`` plus "auto"; a test checks).
+KERNEL_CHOICES = ("auto", "se", "matern32", "matern52")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -72,18 +74,39 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="do not level merged files against each other at their crossovers",
     )
+    p.add_argument(
+        "--kernel",
+        choices=KERNEL_CHOICES,
+        default="auto",
+        help="GP correlation family; auto picks SE or Matern 3/2 by marginal likelihood (default auto)",
+    )
+    p.add_argument(
+        "--no-heading-model",
+        action="store_true",
+        help="GP: do not model per-file calibration heading error (constant + 2 heading harmonics)",
+    )
     p.add_argument("--seed", type=int, default=0, help="seed of subsamples and CV folds (default 0)")
     return p
 
 
-def load_samples(paths: list[str]) -> dict:
-    """Read and merge calibrated CSVs; keep rows with finite F, D and I.
+def load_samples(paths: list[str], use_heading: bool = True) -> dict:
+    """Read and merge calibrated CSVs; keep rows with finite F, D and I (and F_ref_nT when
+    every file has it).
+
+    Parameters
+    ----------
+    paths : list of str
+        Calibrated CSV files.
+    use_heading : bool
+        The heading column ``yaw_deg`` is wanted (GP with the heading-error model): when
+        every file has it, it is returned and rows where it is not finite are dropped too.
+        When False it is neither read nor filtered on.
 
     Returns
     -------
     dict
         lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), yaw_deg (or None),
-        file_index, and n_dropped (rows dropped for non-finite values).
+        file_index, group, and n_dropped (rows dropped for non-finite values).
     """
     import numpy as np
 
@@ -100,20 +123,18 @@ def load_samples(paths: list[str]) -> dict:
         parts.append(t)
     has_ref = all("F_ref_nT" in t for t in parts)
     has_line = all("line_id" in t for t in parts)
-    has_yaw = all(HEADING_COLUMN in t for t in parts)
+    has_yaw = use_heading and all(HEADING_COLUMN in t for t in parts)
     cols = ["lat_deg", "lon_deg", *VALUE_COLUMNS, "file_index"]
     cols += (["F_ref_nT"] if has_ref else []) + (["line_id"] if has_line else [])
     cols += [HEADING_COLUMN] if has_yaw else []
     out = {c: np.concatenate([t[c] for t in parts]) for c in cols}
-    keep = np.isfinite(out["F_nT"]) & np.isfinite(out["D_deg"]) & np.isfinite(out["I_deg"])
-    if has_ref:
-        keep &= np.isfinite(out["F_ref_nT"])
-    if has_yaw:
-        keep &= np.isfinite(out[HEADING_COLUMN])
+    checked = [*VALUE_COLUMNS] + (["F_ref_nT"] if has_ref else []) + ([HEADING_COLUMN] if has_yaw else [])
+    keep = np.ones(len(out["F_nT"]), bool)
+    for c in checked:
+        keep &= np.isfinite(out[c])
     if not keep.any():
         raise MappingError(
-            f"{', '.join(paths)}: no row has finite F_nT, D_deg and I_deg"
-            + (" and F_ref_nT" if has_ref else "")
+            f"{', '.join(paths)}: no row has finite {', '.join(checked[:-1])} and {checked[-1]}"
         )
     res = {c: v[keep] for c, v in out.items()}
     res.setdefault("F_ref_nT", None)
@@ -148,7 +169,8 @@ def run(args: argparse.Namespace) -> int:
     from asvsim.mapping.grid import course_over_ground_deg
 
     t0 = time.perf_counter()
-    s = load_samples(args.csv)
+    heading_model = args.method == "gp" and not args.no_heading_model
+    s = load_samples(args.csv, use_heading=heading_model)
     truth = read_grid(args.truth_grid) if args.truth_grid else None
     e, n, utm = georeference(s["lat_deg"], s["lon_deg"], args.utm_zone)
     xy = np.column_stack([e, n])
@@ -162,9 +184,12 @@ def run(args: argparse.Namespace) -> int:
         s["F_nT"] = s["F_nT"] - leveling.offsets_nT[track]
     seg = segment_lines(xy, group=s["group"])
     params = {"rng": args.seed} if args.method in ("gp", "spline") else {}
-    heading = s[HEADING_COLUMN]
-    heading_source = HEADING_COLUMN
-    if heading is None:
+    if args.method == "gp":
+        params["kernel"] = args.kernel
+    heading, heading_source = s[HEADING_COLUMN], HEADING_COLUMN
+    if not heading_model:
+        heading, heading_source = None, None
+    elif heading is None:
         heading = course_over_ground_deg(xy, s["file_index"])
         heading_source = "course over ground"
     ds, gridders = build_map(
@@ -200,8 +225,9 @@ def run(args: argparse.Namespace) -> int:
         "anomaly_reference": ds.attrs["anomaly_reference"],
         "leveling": leveling.to_dict() if leveling is not None else None,
         "heading_error_model": (
-            {"heading_source": heading_source, "per": "input file"} if args.method == "gp" else None
+            {"heading_source": heading_source, "per": "input file"} if heading_model else None
         ),
+        "kernel": args.kernel if args.method == "gp" else None,
         "grid": {
             "resolution_m": ds.attrs["resolution_m"],
             "n_easting": ds.sizes["easting_m"],
@@ -225,7 +251,7 @@ def run(args: argparse.Namespace) -> int:
             spacing,
             np.random.default_rng(args.seed),
             unit="nT",
-            effects=heading_effects(heading, s["file_index"]) if args.method == "gp" else None,
+            effects=heading_effects(heading, s["file_index"]) if heading_model else None,
         )
     if truth is not None:
         metrics["truth"] = evaluate_map(ds, truth, xy)
