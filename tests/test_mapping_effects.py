@@ -267,3 +267,17 @@ def test_cross_validate_refuses_missing_effects_and_all_failed_folds():
         cross_validate(
             g, xy, y, seg, 25.0, np.random.default_rng(0), effects=heading_effects(heading, track, 1)
         )
+
+
+def test_course_over_ground_does_not_mix_adjacent_files():
+    # file 0 runs north along x = 0, file 1 runs east along y = 500 (far away): at the
+    # boundary each file's course must stay its own
+    t = np.arange(0.0, 100.0, 0.5)
+    a = np.column_stack([np.zeros_like(t), t])
+    b = np.column_stack([1000.0 + t, np.full_like(t, 500.0)])
+    xy = np.vstack([a, b])
+    group = np.repeat([0, 1], len(t))
+    c = course_over_ground_deg(xy, group)
+    np.testing.assert_allclose(c[group == 0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(c[group == 1], 90.0, atol=1e-6)
+    assert course_over_ground_deg(xy[:1]).tolist() == [0.0]

@@ -261,20 +261,43 @@ def default_mask_distance_m(line_spacing_m: float | None, extent_m: float, resol
 
 
 def course_over_ground_deg(xy: ArrayLike, group: ArrayLike | None = None) -> NDArray:
-    """Course over ground (degrees clockwise from grid north) of each sample.
+    """Course over ground of each sample, from its track's positions.
 
     Positions are smoothed over a quarter of a course window of travel within each group
     (file), as for the segmentation, and the course is the direction of the smoothed
-    track's central difference; it stands in for the heading when a log has none (it
-    differs from the heading by the crab angle).
+    track's central difference within the group (one-sided at the group's first and last
+    sample, so adjacent files never mix). It stands in for the heading when a log has
+    none (it differs from the heading by the crab angle).
+
+    Parameters
+    ----------
+    xy : array_like (n, 2)
+        Sample positions (easting_m, northing_m), metres, in time order within each group.
+    group : array_like (n,) or None
+        Group (file or track) id of each sample; None is one group.
+
+    Returns
+    -------
+    ndarray (n,)
+        Course in degrees clockwise from grid north, in (-180, 180]; 0 for a group of a
+        single sample.
     """
     xy = np.asarray(xy, float)
     n = len(xy)
     g = np.zeros(n) if group is None else np.asarray(group, float)
+    if g.shape != (n,):
+        raise MappingError(f"group must have one value per position ({n}), got shape {g.shape}")
     if n < 2:
         return np.zeros(n)
     sm = _smooth_within_groups(xy, g, _smoothing_samples(xy, COURSE_WINDOW_M))
     d = np.zeros_like(sm)
-    d[1:-1] = sm[2:] - sm[:-2]
-    d[0], d[-1] = sm[1] - sm[0], sm[-1] - sm[-2]
+    for gid in np.unique(g):
+        idx = np.flatnonzero(g == gid)
+        if idx.size < 2:
+            continue
+        p = sm[idx]
+        dg = np.empty_like(p)
+        dg[1:-1] = p[2:] - p[:-2]
+        dg[0], dg[-1] = p[1] - p[0], p[-1] - p[-2]
+        d[idx] = dg
     return np.rad2deg(np.arctan2(d[:, 0], d[:, 1]))
