@@ -152,9 +152,11 @@ def test_heading_effects_recover_injected_errors_and_the_field(seed):
     # the heading errors were learned as errors (not signal) and their size is of the injected one
     assert 1.0 < g.effect_stds_nT_["heading_1"] < 20.0
     assert np.mean(np.abs(e - e.mean()) <= Z["95"] * sd) > 0.9
-    # the injected differences between the two tracks' constants are not a level of the field:
-    # the plain error stays within the std there
-    assert abs(e.mean()) < 3.0 * np.mean(sd) + abs(np.mean(err))
+    # the common level of the tracks' errors is unobservable: its error is covered by the
+    # map's own std (which carries the level's uncertainty), and is smaller than the level
+    # error of the map that reads the heading errors as field
+    assert abs(e.mean()) <= Z["95"] * np.mean(sd)
+    assert abs(e.mean()) < abs(e0.mean())
 
 
 def test_effects_with_tiles_and_frozen_copy():
@@ -167,10 +169,13 @@ def test_effects_with_tiles_and_frozen_copy():
     m = g.predict(q)
     e = m - truth
     assert np.sqrt(np.mean((e - e.mean()) ** 2)) < 1.5
-    f = g.frozen()
-    assert f.effect_std_nT == pytest.approx(tuple(g.effect_stds_nT_.values()))
-    f.fit(xy, y, effects=eff)
-    assert f.effect_stds_nT_ == pytest.approx(g.effect_stds_nT_)
+    # the frozen copy (hyperparameters and mean fixed) refitted on the same data gives the
+    # same map; its std is smaller, since a fixed mean has no uncertainty
+    f = g.frozen().fit(xy, y, effects=eff)
+    mf, sf = f.predict(q, return_std=True)
+    _m, s = g.predict(q, return_std=True)
+    np.testing.assert_allclose(mf, m, atol=1e-6)
+    assert np.all(sf < s)
     with pytest.raises(MappingError, match="effect_std_nT"):
         GPGridder(effect_std_nT=(1.0,)).fit(xy, y, effects=eff)
     with pytest.raises(MappingError, match="rows"):
@@ -189,11 +194,24 @@ def test_build_map_uses_the_heading_model_for_the_gp_only():
         heading_deg=heading, resolution_m=5.0, return_gridders=True,
     )  # fmt: skip
     assert set(gr["anomaly"].effect_stds_nT_) == {"constant", "heading_1", "heading_2"}
-    ds2, gr2 = build_map(
-        xy[:, 0], xy[:, 1], 50000 + y, z, z + 60.0, utm=utm, method="linear", group=track,
-        heading_deg=heading, resolution_m=5.0, return_gridders=True,
-    )  # fmt: skip
-    assert "F_nT" in ds2
+    lin = [
+        build_map(
+            xy[:, 0],
+            xy[:, 1],
+            50000 + y,
+            z,
+            z + 60.0,
+            utm=utm,
+            method="linear",
+            group=track,
+            heading_deg=h,
+            resolution_m=5.0,
+        )  # fmt: skip
+        for h in (heading, None)
+    ]
+    for name in ("F_nT", "D_deg", "I_deg"):
+        np.testing.assert_array_equal(lin[0][name].values, lin[1][name].values)
+    assert np.isfinite(lin[0]["F_nT"].values).any()
 
 
 def test_auto_kernel_with_every_kernel_hyperparameter_fixed_is_se():
