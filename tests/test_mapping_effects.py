@@ -152,9 +152,11 @@ def test_heading_effects_recover_injected_errors_and_the_field(seed):
     # the heading errors were learned as errors (not signal) and their size is of the injected one
     assert 1.0 < g.effect_stds_nT_["heading_1"] < 20.0
     assert np.mean(np.abs(e - e.mean()) <= Z["95"] * sd) > 0.9
-    # the injected differences between the two tracks' constants are not a level of the field:
-    # the plain error stays within the std there
-    assert abs(e.mean()) < 3.0 * np.mean(sd) + abs(np.mean(err))
+    # the common level of the tracks' errors is unobservable: its error is covered by the
+    # map's own std (which carries the level's uncertainty), and is smaller than the level
+    # error of the map that reads the heading errors as field
+    assert abs(e.mean()) <= Z["95"] * np.mean(sd)
+    assert abs(e.mean()) < abs(e0.mean())
 
 
 def test_effects_with_tiles_and_frozen_copy():
@@ -167,10 +169,13 @@ def test_effects_with_tiles_and_frozen_copy():
     m = g.predict(q)
     e = m - truth
     assert np.sqrt(np.mean((e - e.mean()) ** 2)) < 1.5
-    f = g.frozen()
-    assert f.effect_std_nT == pytest.approx(tuple(g.effect_stds_nT_.values()))
-    f.fit(xy, y, effects=eff)
-    assert f.effect_stds_nT_ == pytest.approx(g.effect_stds_nT_)
+    # the frozen copy (hyperparameters and mean fixed) refitted on the same data gives the
+    # same map; its std is smaller, since a fixed mean has no uncertainty
+    f = g.frozen().fit(xy, y, effects=eff)
+    mf, sf = f.predict(q, return_std=True)
+    _m, s = g.predict(q, return_std=True)
+    np.testing.assert_allclose(mf, m, atol=1e-6)
+    assert np.all(sf < s)
     with pytest.raises(MappingError, match="effect_std_nT"):
         GPGridder(effect_std_nT=(1.0,)).fit(xy, y, effects=eff)
     with pytest.raises(MappingError, match="rows"):
@@ -189,8 +194,108 @@ def test_build_map_uses_the_heading_model_for_the_gp_only():
         heading_deg=heading, resolution_m=5.0, return_gridders=True,
     )  # fmt: skip
     assert set(gr["anomaly"].effect_stds_nT_) == {"constant", "heading_1", "heading_2"}
-    ds2, gr2 = build_map(
-        xy[:, 0], xy[:, 1], 50000 + y, z, z + 60.0, utm=utm, method="linear", group=track,
-        heading_deg=heading, resolution_m=5.0, return_gridders=True,
-    )  # fmt: skip
-    assert "F_nT" in ds2
+    lin = [
+        build_map(
+            xy[:, 0],
+            xy[:, 1],
+            50000 + y,
+            z,
+            z + 60.0,
+            utm=utm,
+            method="linear",
+            group=track,
+            heading_deg=h,
+            resolution_m=5.0,
+        )  # fmt: skip
+        for h in (heading, None)
+    ]
+    for name in ("F_nT", "D_deg", "I_deg"):
+        np.testing.assert_array_equal(lin[0][name].values, lin[1][name].values)
+    assert np.isfinite(lin[0]["F_nT"].values).any()
+
+
+def test_auto_kernel_with_every_kernel_hyperparameter_fixed_is_se():
+    rng = np.random.default_rng(7)
+    X = rng.uniform(0, 300, (700, 2))
+    y = draw(rng, X, 30.0, 10.0, "matern32") + 0.5 * rng.standard_normal(len(X))
+    q = rng.uniform(0, 300, (200, 2))
+    # one component (noise fixed too, and noise learned), two components, optimize off
+    for kw in (
+        dict(length_scale_m=20.0, signal_std_nT=10.0, noise_std_nT=0.5),
+        dict(length_scale_m=20.0, signal_std_nT=10.0),
+        dict(length_scale_m=(8.0, 40.0), signal_std_nT=(3.0, 10.0)),
+        dict(optimize=False),
+    ):
+        auto = GPGridder(thin_cell_fraction=None, rng=0, **kw).fit(X, y)
+        se = GPGridder(thin_cell_fraction=None, rng=0, kernel="se", **kw).fit(X, y)
+        assert auto.kernel_ == "se", kw
+        ma, sa = auto.predict(q, return_std=True)
+        ms, ss = se.predict(q, return_std=True)
+        np.testing.assert_allclose(ma, ms, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(sa, ss, rtol=0, atol=1e-9)
+    # a learned length scale with a fixed std still compares the families
+    assert GPGridder(signal_std_nT=10.0, components=1, thin_cell_fraction=None, rng=0).fit(X, y).kernel_ == (
+        "matern32"
+    )
+
+
+def test_tiles_and_exact_agree_on_the_std_with_effects():
+    """Same hyperparameters, mean estimated: the tiles carry the joint error of the mean and
+    the effect coefficients, so their std is the exact scheme's (means agree up to the
+    unobservable common level)."""
+    xy, y, track, heading, q, _truth, _err = two_track_survey(2)
+    eff = heading_effects(heading, track)
+    learned = GPGridder(rng=0, scheme="exact", thin_cell_fraction=None).fit(xy, y, effects=eff)
+    out = {}
+    for scheme in ("exact", "tiles"):
+        g = learned.frozen()
+        g.mean, g.scheme, g.tile_max_samples = None, scheme, 600
+        g.fit(xy, y, effects=eff)
+        assert g.scheme_ == scheme
+        out[scheme] = g.predict(q, return_std=True)
+    (me, se), (mt, st) = out["exact"], out["tiles"]
+    ratio = st / se
+    assert 0.9 < np.median(ratio) < 1.1
+    assert np.all((ratio > 0.85) & (ratio < 1.15))
+    d = mt - me
+    assert np.sqrt(np.mean((d - d.mean()) ** 2)) < 0.1 * np.mean(se)
+    assert abs(d.mean()) < np.mean(se)
+
+
+def test_cross_validate_refuses_missing_effects_and_all_failed_folds():
+    from asvsim.mapping import segment_lines
+    from asvsim.mapping.evaluate import cross_validate
+
+    rng = np.random.default_rng(4)
+    a, _ = lawnmower(100, 100, 25, 2.0)
+    xy = np.vstack([a, a[:, ::-1]])
+    track = np.repeat([0, 1], len(a))
+    heading = course_over_ground_deg(xy, track)
+    eff = heading_effects(heading, track)
+    y = np.sin(xy[:, 0] / 30.0) * 10.0 + eff.design @ rng.normal(0, 3.0, eff.design.shape[1])
+    g = GPGridder(30.0, 10.0, 0.3, effect_std_nT=(3.0, 3.0, 3.0), rng=0).fit(xy, y, effects=eff)
+    seg = segment_lines(xy, group=track)
+    cv = cross_validate(g, xy, y, seg, 25.0, np.random.default_rng(0), effects=eff)
+    assert cv["random_kfold"]["n_held_out"] == len(y) and cv["random_kfold"]["n_failed_folds"] == 0
+    assert np.isfinite(cv["leave_one_line_out"]["rmse_nT"])
+    with pytest.raises(MappingError, match="effects="):
+        cross_validate(g, xy, y, seg, 25.0, np.random.default_rng(0))
+    # effects of another shape: every fold's fit fails, which is an error, not NaN scores
+    with pytest.raises(MappingError, match="every one of"):
+        cross_validate(
+            g, xy, y, seg, 25.0, np.random.default_rng(0), effects=heading_effects(heading, track, 1)
+        )
+
+
+def test_course_over_ground_does_not_mix_adjacent_files():
+    # file 0 runs north along x = 0, file 1 runs east along y = 500 (far away): at the
+    # boundary each file's course must stay its own
+    t = np.arange(0.0, 100.0, 0.5)
+    a = np.column_stack([np.zeros_like(t), t])
+    b = np.column_stack([1000.0 + t, np.full_like(t, 500.0)])
+    xy = np.vstack([a, b])
+    group = np.repeat([0, 1], len(t))
+    c = course_over_ground_deg(xy, group)
+    np.testing.assert_allclose(c[group == 0], 0.0, atol=1e-6)
+    np.testing.assert_allclose(c[group == 1], 90.0, atol=1e-6)
+    assert course_over_ground_deg(xy[:1]).tolist() == [0.0]

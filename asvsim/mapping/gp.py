@@ -42,7 +42,10 @@ blended mean when tile errors are correlated. Query points farther than
 Predictive standard deviations are those of the noise-free field ``mu + f`` (not of a new
 noisy sample) and include the uncertainty of the estimated mean ``mu`` (universal kriging
 with a constant trend: GLS on all thinned samples for the exact solve, on the
-hyperparameter subsample for the tiles, which overstates it slightly there).
+hyperparameter subsample for the tiles, which overstates it slightly there). With random
+effects the tiles instead subtract one joint GLS estimate of the mean shift and the effect
+coefficients (on at most ``EFFECT_SOLVE_MAX`` thinned samples) and add its joint error
+covariance to every tile's variance, the same quantity the exact solve has.
 """
 
 from __future__ import annotations
@@ -172,8 +175,10 @@ def thin_by_cells(
 
 #: Correlation families of the kernel components: squared exponential and Matern 3/2, 5/2.
 KERNELS = ("se", "matern32", "matern52")
-#: Families compared by marginal likelihood when the kernel is "auto".
+#: Families compared by marginal likelihood when the kernel is "auto" (and a length scale or
+#: signal std is learned; otherwise "auto" is ``AUTO_FALLBACK``).
 AUTO_KERNELS = ("se", "matern32")
+AUTO_FALLBACK = "se"
 
 
 def _corr(sqdist: NDArray, ell: float, kind: str) -> NDArray:
@@ -310,10 +315,14 @@ class _ExactGP:
     kriging with a constant trend). ``H`` (rows of the random-effects design, one per
     sample) with column prior variances ``h_var`` adds ``H diag(h_var) H^T`` to the
     covariance of the samples only: the effects are errors of the samples, not part of the
-    field predicted. ``plug_H`` with ``plug_P`` instead marks effects already subtracted
-    with an estimate whose error has covariance ``plug_P``: the predictive variance gains
-    ``a^T plug_P a`` with ``a = k^T K^-1 plug_H`` (the error of the estimate carried
-    through the kriging weights).
+    field predicted. ``plug_H`` with ``plug_P`` instead marks fixed-design terms already
+    subtracted with an estimate whose error has covariance ``plug_P`` (the tiles: the mean
+    shift and the effect coefficients, estimated jointly once for the whole survey):
+    the prediction is ``plug_h0^T theta + k^T K^-1 (r - plug_H theta)``, so its error
+    carries ``g^T (theta_hat - theta)`` with ``g = plug_h0 - plug_H^T K^-1 k``, and the
+    predictive variance gains ``g^T plug_P g`` (``plug_h0`` is the design row of the
+    predicted quantity: 1 for the mean shift, 0 for the effects, which are errors of the
+    samples; zeros when None).
     """
 
     X: NDArray
@@ -327,6 +336,7 @@ class _ExactGP:
     h_var: NDArray | None = field(default=None, repr=False)
     plug_H: NDArray | None = field(default=None, repr=False)
     plug_P: NDArray | None = field(default=None, repr=False)
+    plug_h0: NDArray | None = field(default=None, repr=False)
     mu_var: float = 0.0
     n_coarse: int = 0
     estimate_shift: bool = False
@@ -372,7 +382,11 @@ class _ExactGP:
         far away from every sample."""
         m = Xq.shape[0]
         mean = np.full(m, self.delta)
-        var = np.full(m, self.s2 + self.mu_var) if return_std else None
+        h0 = None
+        if self.plug_H is not None:
+            h0 = np.zeros(self.plug_H.shape[1]) if self.plug_h0 is None else self.plug_h0
+        prior_var = self.s2 + self.mu_var + (0.0 if h0 is None else float(h0 @ self.plug_P @ h0))
+        var = np.full(m, prior_var) if return_std else None
         n = self.X.shape[0]
         if n == 0 or m == 0:
             return mean, (np.sqrt(var) if return_std else None)
@@ -391,7 +405,7 @@ class _ExactGP:
                 trend = 1.0 - Ks @ self.k1
                 var[idx] = np.maximum(self.s2 - np.einsum("ij,ij->j", V, V), 0.0) + trend**2 * self.mu_var
                 if self.kh is not None:
-                    a = Ks @ self.kh
+                    a = h0 - Ks @ self.kh
                     var[idx] += np.einsum("ij,jk,ik->i", a, self.plug_P, a)
         return mean, (np.sqrt(var) if return_std else None)
 
@@ -421,7 +435,7 @@ def _axis_weights(x: NDArray, bounds: NDArray, i: int, h: float) -> NDArray:
 
 
 class GPGridder:
-    """Gaussian-process gridder (squared-exponential kernel plus noise).
+    """Gaussian-process gridder (SE or Matern kernel, optional random effects, plus noise).
 
     Parameters
     ----------
@@ -435,7 +449,7 @@ class GPGridder:
         Fix the white-noise std (units of the values); None learns it. When all are given
         no optimisation runs.
     components : {1, 2}
-        Squared-exponential components of the kernel. 1 is the single-scale model. 2
+        Components of the kernel (one correlation family, see ``kernel``). 1 is the single-scale model. 2
         (default) adds a second component with a longer length scale; it is kept only when
         it raises the log marginal likelihood of the hyperparameter subsample by more than
         the BIC penalty of its two extra parameters, ``ln(n_hyper_used)`` nats (and when
@@ -479,6 +493,17 @@ class GPGridder:
     coarse_cell_fraction : float
         Two components, tiles only: cell side of the coarse margin averages, as a fraction
         of ``l_2``.
+    kernel : {"auto", "se", "matern32", "matern52"}
+        Correlation family of the kernel components. "auto" (default) fits the
+        one-component model with each of :data:`AUTO_KERNELS` and keeps the family of the
+        higher log marginal likelihood, **only when the kernel is learned** (``optimize`` and
+        a length scale or signal std left free); when both are fixed (one component or two)
+        or ``optimize`` is False, "auto" means :data:`AUTO_FALLBACK` ("se"). ``kernel_``
+        records the family used.
+    effect_std_nT : sequence of float or None
+        Fix the prior std of each random-effects group (one per group of the ``effects``
+        given to ``fit``, in the units of the values: nT for F maps, **degrees** for D and I
+        maps); None learns them.
     blas_threads : int or None
         BLAS threads during fit and predict (see :func:`blas_threads`); None leaves the
         library default.
@@ -498,6 +523,12 @@ class GPGridder:
         The combined prior std of the field, ``sqrt(sum s_k^2)``.
     noise_std_nT_, mean_ : float
         White-noise std and the GLS prior mean (units of the values).
+    kernel_ : str
+        Correlation family used ("se", "matern32" or "matern52").
+    effect_stds_nT_ : dict of str to float
+        Learned (or fixed) prior std of each random-effects group, in the units of the
+        values (nT for F maps, degrees for D and I maps despite the name); empty without
+        effects.
     log_marginal_likelihood_, log_marginal_likelihood_refined_ : float
         Of the hyperparameter subsample and of the refinement's cell averages.
     scheme_, n_train_, n_tiles_, n_capped_tiles_, thin_cell_m_, fit_time_s_
@@ -686,7 +717,7 @@ class GPGridder:
         self._ell_bounds = (ell_lo, 10 * ell_hi)
         b_s, b_l, b_n = np.log(SIGNAL_VAR_BOUNDS), np.log([ell_lo, 10 * ell_hi]), np.log(NOISE_VAR_BOUNDS)
         free_n = self.noise_std_nT is None
-        kinds = AUTO_KERNELS if self.kernel == "auto" else (self.kernel,)
+        kinds = self._candidate_kernels(ell_fix, sig_fix)
         if n_comp == 1 or ell_fix is None or sig_fix is None or not self.optimize:
             # the one-component model (also the start of the two-component search); with
             # kernel "auto" per family, the family of the highest marginal likelihood is kept
@@ -731,7 +762,7 @@ class GPGridder:
                 fits.append((self._nll(best, D2, ys_c), kind, best))
             _v, self.kernel_, best = min(fits, key=lambda t: t[0])
         else:
-            self.kernel_ = kinds[0]
+            self.kernel_ = kinds[0]  # both components fixed: one candidate (see above)
         if n_comp == 2:
             best1 = best if (ell_fix is None or sig_fix is None or not self.optimize) else None
             best = self._learn_two(best1, ell_fix, sig_fix, noise_p, s2_0, (ell_lo, ell_hi), D2, ys_c)
@@ -752,6 +783,17 @@ class GPGridder:
         self.mean_ = float(mu * scale + self._offset) if self.mean is None else float(self.mean)
         self.log_marginal_likelihood_ = float(-nll - ys.size * np.log(scale))
         self.n_hyper_used_ = int(ys.size)
+
+    def _candidate_kernels(self, ell_fix: NDArray | None, sig_fix: NDArray | None) -> tuple[str, ...]:
+        """Correlation families to fit: the given one, or with ``kernel="auto"`` the
+        :data:`AUTO_KERNELS` when the kernel itself is learned (``optimize`` and a length
+        scale or signal std left free), else :data:`AUTO_FALLBACK`. Comparing families
+        with every kernel hyperparameter fixed would let the likelihood reinterpret values
+        the user gave in one family's units."""
+        if self.kernel != "auto":
+            return (self.kernel,)
+        learned = self.optimize and (ell_fix is None or sig_fix is None)
+        return AUTO_KERNELS if learned else (AUTO_FALLBACK,)
 
     def _learn_two(self, best1, ell_fix, sig_fix, noise_p, s2_0, ell_range, D2, y) -> NDArray:
         """Two-component hyperparameters: started from the one-component fit ``best1`` paired
@@ -1000,14 +1042,21 @@ class GPGridder:
         else:
             self.scheme_ = "tiles"
             r = yt - mu_s
-            h_var = self._h_var
+            plug = None
             if Ht is not None:
-                # one global estimate of the effects, subtracted everywhere (estimated per
-                # tile, the unobservable common constant would differ from tile to tile);
-                # its error covariance enters each tile's predictive variance
-                beta, h_var = self._global_effects(Xt, r, noise, Ht, rng)
-                r = r - Ht @ beta
-            self._fit_tiles(Xt, r, noise, far, rng, layout, Ht, h_var)
+                # one global estimate of the mean shift and the effects together, subtracted
+                # everywhere (estimated per tile, the unobservable common constant would
+                # differ from tile to tile); their joint error covariance enters each tile's
+                # predictive variance
+                F = Ht if self.mean is not None else np.column_stack([np.ones(r.size), Ht])
+                theta, P = self._global_effects(Xt, r, noise, F, rng)
+                r = r - F @ theta
+                h0 = np.zeros(F.shape[1])
+                if self.mean is None:
+                    h0[0] = 1.0
+                    self.mean_ += float(theta[0]) * self._scale
+                plug = (F, P, h0)
+            self._fit_tiles(Xt, r, noise, far, rng, layout, plug)
         self.fit_time_s_ = time.perf_counter() - t0
         return self
 
@@ -1033,24 +1082,29 @@ class GPGridder:
         return bounds, nt, h, tiles, T
 
     def _global_effects(
-        self, X: NDArray, r: NDArray, noise: NDArray, H: NDArray, rng: np.random.Generator
+        self, X: NDArray, r: NDArray, noise: NDArray, F: NDArray, rng: np.random.Generator
     ) -> tuple[NDArray, NDArray]:
-        """Posterior mean and covariance of the effect coefficients from at most
-        ``EFFECT_SOLVE_MAX`` thinned samples drawn at random over the whole survey (standardised
-        units): ``beta = B H^T K^-1 r`` and ``P = B - B H^T K^-1 H B`` with ``B`` the prior."""
+        """Joint posterior mean and covariance of the fixed-design coefficients ``theta``:
+        the mean shift (flat prior) when ``F`` has one more column than the effects design,
+        and the effect coefficients (prior ``N(0, B)``, ``B = diag(h_var)``), from at most
+        ``EFFECT_SOLVE_MAX`` thinned samples drawn at random over the whole survey
+        (standardised units). With ``K`` the covariance of the field plus noise and ``W^-1``
+        the prior precision (0 for the shift, ``B^-1`` for the effects):
+        ``P = (F^T K^-1 F + W^-1)^-1`` and ``theta = P F^T K^-1 r``."""
         idx = np.arange(r.size)
         if idx.size > EFFECT_SOLVE_MAX:
             idx = np.sort(rng.choice(idx, size=EFFECT_SOLVE_MAX, replace=False))
-        Hs = H[idx]
+        Fs = F[idx]
         K = _kernel(cdist(X[idx], X[idx], "sqeuclidean"), self._s2s, self._ells, self.kernel_)
-        K += _effects_cov(Hs, self._h_var)
         K[np.diag_indices_from(K)] += noise[idx] + JITTER * sum(self._s2s)
         L = cholesky(K, lower=True, check_finite=False)
-        BHt = self._h_var[:, None] * Hs.T
-        A = cho_solve((L, True), np.column_stack([r[idx], BHt.T]), check_finite=False)
-        beta = BHt @ A[:, 0]
-        P = np.diag(self._h_var) - BHt @ A[:, 1:]
-        return beta, 0.5 * (P + P.T)
+        KF = cho_solve((L, True), np.column_stack([r[idx], Fs]), check_finite=False)
+        prior_prec = np.zeros(F.shape[1])
+        prior_prec[F.shape[1] - self._h_var.size :] = 1.0 / self._h_var
+        A = Fs.T @ KF[:, 1:] + np.diag(prior_prec)
+        P = np.linalg.inv(0.5 * (A + A.T))
+        theta = P @ (Fs.T @ KF[:, 0])
+        return theta, 0.5 * (P + P.T)
 
     def _fit_tiles(
         self,
@@ -1060,10 +1114,13 @@ class GPGridder:
         far: float,
         rng,
         layout,
-        H: NDArray | None = None,
-        h_var: NDArray | None = None,
+        plug: tuple[NDArray, NDArray, NDArray] | None = None,
     ) -> None:
+        """Fit one exact GP per tile; ``plug = (F, P, h0)`` are the design, joint error
+        covariance and query design row of the terms already subtracted from ``r`` (see
+        :class:`_ExactGP`); with them the tiles' own mean variance is not added again."""
         bounds, nt, h, tiles, T = layout
+        H = None if plug is None else plug[0]
         cap = int(self.tile_max_samples)
         gps, n_capped = [], 0
         n_cols = 0 if H is None else H.shape[1]
@@ -1086,8 +1143,9 @@ class GPGridder:
                     far,
                     kind=self.kernel_,
                     plug_H=None if H is None else np.vstack([H[idx], Hc]),
-                    plug_P=h_var,
-                    mu_var=self._mu_var,
+                    plug_P=None if plug is None else plug[1],
+                    plug_h0=None if plug is None else plug[2],
+                    mu_var=self._mu_var if plug is None or self.mean is not None else 0.0,
                     n_coarse=rc.size,
                 ).fit(keep_factor=False)
             )
@@ -1206,7 +1264,7 @@ class GPGridder:
         if pad >= self.margin_length_scales * min(self._ells) or gp.X.shape[0] == 0:
             return _ExactGP(
                 gp.X, gp.r, gp.noise_var, gp.s2s, gp.ells, gp.far, gp.kind, gp.H, gp.h_var,
-                gp.plug_H, gp.plug_P, mu_var=gp.mu_var,
+                gp.plug_H, gp.plug_P, gp.plug_h0, mu_var=gp.mu_var,
             ).fit(True)  # fmt: skip
         xlo, xhi = self._support(bounds, 0, i, h, pad)
         ylo, yhi = self._support(bounds, 1, j, h, pad)
@@ -1218,7 +1276,7 @@ class GPGridder:
         pH = None if gp.plug_H is None else gp.plug_H[m]
         return _ExactGP(
             X[m], gp.r[m], gp.noise_var[m], gp.s2s, gp.ells, gp.far, gp.kind, H, gp.h_var,
-            pH, gp.plug_P, mu_var=gp.mu_var,
+            pH, gp.plug_P, gp.plug_h0, mu_var=gp.mu_var,
         ).fit(True)  # fmt: skip
 
     def _predict_tiles(self, Xq: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
