@@ -192,15 +192,19 @@ def _corr(sqdist: NDArray, ell: float, kind: str) -> NDArray:
     return (1.0 + a + a * a / 3.0) * np.exp(-a)
 
 
-def _dcorr_dlogell(sqdist: NDArray, ell: float, kind: str) -> NDArray:
-    """Derivative of :func:`_corr` with respect to ``log ell``."""
+def _dk_dlogell(k: NDArray, sqdist: NDArray, ell: float, kind: str) -> NDArray:
+    """Derivative with respect to ``log ell`` of a component ``k = s2 corr(d; ell)`` (from
+    :func:`_se`), written through ``k`` itself so no second exponential is evaluated:
+    SE ``k d^2 / ell^2``; Matern 3/2 ``k a^2 / (1 + a)``; Matern 5/2
+    ``k (a^2 / 3)(1 + a) / (1 + a + a^2 / 3)``, with ``a = sqrt(3 or 5) d / ell``."""
     if kind == "se":
-        return np.exp(-0.5 / ell**2 * sqdist) * sqdist / ell**2
+        return k * (sqdist * (1.0 / ell**2))
     if kind == "matern32":
         a = np.sqrt(3.0 * sqdist) / ell
-        return a * a * np.exp(-a)
+        return k * (a * a / (1.0 + a))
     a = np.sqrt(5.0 * sqdist) / ell
-    return a * a / 3.0 * (1.0 + a) * np.exp(-a)
+    a2 = a * a / 3.0
+    return k * (a2 * (1.0 + a) / (1.0 + a + a2))
 
 
 def _se(sqdist: NDArray, s2: float, ell: float, kind: str = "se") -> NDArray:
@@ -296,8 +300,8 @@ def _neg_log_ml(
         return alpha @ (A @ alpha) - (2.0 * np.einsum("ij,ij->", low, A) - diag_inv @ np.diag(A))
 
     g = []
-    for A1, s2, ell in zip(parts, s2s, ells, strict=True):
-        g += [tr_w(A1), tr_w(s2 * _dcorr_dlogell(D2, ell, kind))]
+    for A1, ell in zip(parts, ells, strict=True):
+        g += [tr_w(A1), tr_w(_dk_dlogell(A1, D2, ell, kind))]
     g.append(n2 * ((alpha * alpha) @ w - diag_inv @ w))
     g += [tr_w(E) for E in eparts]
     g = -0.5 * np.array(g)
