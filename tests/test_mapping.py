@@ -528,7 +528,7 @@ def test_load_samples_filters_the_heading_only_when_it_is_used(tmp_path):
     nan_dir = tmp_path / "nan"
     nan_dir.mkdir()
     allnan, _u, _f = _write_survey(nan_dir, np.random.default_rng(11), n_files=1, yaw_nan_every=1)
-    with pytest.raises(MappingError, match="F_ref_nT and yaw_deg"):
+    with pytest.raises(MappingError, match="every yaw_deg is NaN.*--no-heading-model"):
         load_samples(allnan, use_heading=True)
     assert load_samples(allnan, use_heading=False)["n_dropped"] == 0
 

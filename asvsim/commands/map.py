@@ -133,6 +133,11 @@ def load_samples(paths: list[str], use_heading: bool = True) -> dict:
     for c in checked:
         keep &= np.isfinite(out[c])
     if not keep.any():
+        if has_yaw and np.isfinite(out[HEADING_COLUMN]).sum() == 0:
+            raise MappingError(
+                f"{', '.join(paths)}: every {HEADING_COLUMN} is NaN and the GP's heading-error model "
+                "needs it; pass --no-heading-model to map without that model"
+            )
         raise MappingError(
             f"{', '.join(paths)}: no row has finite {', '.join(checked[:-1])} and {checked[-1]}"
         )
