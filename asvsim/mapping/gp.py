@@ -52,7 +52,9 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -173,8 +175,53 @@ def thin_by_cells(
     return (*out, he.reshape(k, extra.shape[1]) / cnt[:, None])
 
 
-#: Correlation families of the kernel components: squared exponential and Matern 3/2, 5/2.
-KERNELS = ("se", "matern32", "matern52")
+class KernelFamily(NamedTuple):
+    """A correlation family: ``corr(sqdist, ell)`` (unit variance) and ``dlogell(k, sqdist,
+    ell)``, the derivative of a component ``k = s2 corr`` with respect to ``log ell`` written
+    through ``k`` itself (no second exponential per likelihood evaluation)."""
+
+    corr: Callable[[NDArray, float], NDArray]
+    dlogell: Callable[[NDArray, NDArray, float], NDArray]
+
+
+def _se_corr(d2: NDArray, ell: float) -> NDArray:
+    return np.exp(-0.5 / ell**2 * d2)
+
+
+def _se_dlogell(k: NDArray, d2: NDArray, ell: float) -> NDArray:
+    return k * (d2 * (1.0 / ell**2))
+
+
+def _m32_corr(d2: NDArray, ell: float) -> NDArray:
+    a = np.sqrt(3.0 * d2) / ell
+    return (1.0 + a) * np.exp(-a)
+
+
+def _m32_dlogell(k: NDArray, d2: NDArray, ell: float) -> NDArray:
+    a = np.sqrt(3.0 * d2) / ell
+    return k * (a * a / (1.0 + a))
+
+
+def _m52_corr(d2: NDArray, ell: float) -> NDArray:
+    a = np.sqrt(5.0 * d2) / ell
+    return (1.0 + a + a * a / 3.0) * np.exp(-a)
+
+
+def _m52_dlogell(k: NDArray, d2: NDArray, ell: float) -> NDArray:
+    a = np.sqrt(5.0 * d2) / ell
+    a2 = a * a / 3.0
+    return k * (a2 * (1.0 + a) / (1.0 + a + a2))
+
+
+#: The correlation families by name: SE ``exp(-d^2 / (2 ell^2))`` (derivative ``k d^2 / ell^2``);
+#: Matern 3/2 ``(1 + a) e^-a`` (``k a^2 / (1 + a)``); Matern 5/2 ``(1 + a + a^2/3) e^-a``
+#: (``k (a^2/3)(1 + a) / (1 + a + a^2/3)``), with ``a = sqrt(3 or 5) d / ell``.
+KERNEL_FAMILIES: dict[str, KernelFamily] = {
+    "se": KernelFamily(_se_corr, _se_dlogell),
+    "matern32": KernelFamily(_m32_corr, _m32_dlogell),
+    "matern52": KernelFamily(_m52_corr, _m52_dlogell),
+}
+KERNELS = tuple(KERNEL_FAMILIES)
 #: Families compared by marginal likelihood when the kernel is "auto" (and a length scale or
 #: signal std is learned; otherwise "auto" is ``AUTO_FALLBACK``).
 AUTO_KERNELS = ("se", "matern32")
@@ -183,31 +230,16 @@ AUTO_FALLBACK = "se"
 
 def _corr(sqdist: NDArray, ell: float, kind: str) -> NDArray:
     """Unit-variance correlation of one component at squared distances ``sqdist``."""
-    if kind == "se":
-        return np.exp(-0.5 / ell**2 * sqdist)
-    if kind == "matern32":
-        a = np.sqrt(3.0 * sqdist) / ell
-        return (1.0 + a) * np.exp(-a)
-    a = np.sqrt(5.0 * sqdist) / ell
-    return (1.0 + a + a * a / 3.0) * np.exp(-a)
+    return KERNEL_FAMILIES[kind].corr(sqdist, ell)
 
 
 def _dk_dlogell(k: NDArray, sqdist: NDArray, ell: float, kind: str) -> NDArray:
     """Derivative with respect to ``log ell`` of a component ``k = s2 corr(d; ell)`` (from
-    :func:`_se`), written through ``k`` itself so no second exponential is evaluated:
-    SE ``k d^2 / ell^2``; Matern 3/2 ``k a^2 / (1 + a)``; Matern 5/2
-    ``k (a^2 / 3)(1 + a) / (1 + a + a^2 / 3)``, with ``a = sqrt(3 or 5) d / ell``."""
-    if kind == "se":
-        return k * (sqdist * (1.0 / ell**2))
-    if kind == "matern32":
-        a = np.sqrt(3.0 * sqdist) / ell
-        return k * (a * a / (1.0 + a))
-    a = np.sqrt(5.0 * sqdist) / ell
-    a2 = a * a / 3.0
-    return k * (a2 * (1.0 + a) / (1.0 + a + a2))
+    :func:`_component`), through ``k`` itself (see :data:`KERNEL_FAMILIES`)."""
+    return KERNEL_FAMILIES[kind].dlogell(k, sqdist, ell)
 
 
-def _se(sqdist: NDArray, s2: float, ell: float, kind: str = "se") -> NDArray:
+def _component(sqdist: NDArray, s2: float, ell: float, kind: str = "se") -> NDArray:
     """One kernel component ``s2 * corr(d)``; values below ``KERNEL_FLOOR`` are set to zero
     so no subnormal numbers reach BLAS (they slow a Cholesky down a hundredfold)."""
     k = _corr(sqdist, ell, kind)
@@ -217,10 +249,10 @@ def _se(sqdist: NDArray, s2: float, ell: float, kind: str = "se") -> NDArray:
 
 
 def _kernel(sqdist: NDArray, s2s: tuple[float, ...], ells: tuple[float, ...], kind: str = "se") -> NDArray:
-    """Sum of components ``sum_k s2s[k] corr_kind(d; ells[k])`` (exactly :func:`_se` for one)."""
-    k = _se(sqdist, s2s[0], ells[0], kind)
+    """Sum of components ``sum_k s2s[k] corr_kind(d; ells[k])`` (exactly :func:`_component` for one)."""
+    k = _component(sqdist, s2s[0], ells[0], kind)
     for s2, ell in zip(s2s[1:], ells[1:], strict=True):
-        k += _se(sqdist, s2, ell, kind)
+        k += _component(sqdist, s2, ell, kind)
     return k
 
 
@@ -265,7 +297,7 @@ def _neg_log_ml(
     ev = np.exp(p[2 * c + 1 :])
     s2_tot = float(sum(s2s))
     n = y.size
-    parts = [_se(D2, s2, ell, kind) for s2, ell in zip(s2s, ells, strict=True)]
+    parts = [_component(D2, s2, ell, kind) for s2, ell in zip(s2s, ells, strict=True)]
     Kf = parts[0] if c == 1 else sum(parts[1:], parts[0].copy())
     eparts = []
     if n_groups:
