@@ -54,7 +54,7 @@ from asvsim.control.design import (
 )
 from asvsim.errors import AsvsimError
 from asvsim.io import atomic_open, write_json
-from asvsim.mission.navigation_loop import navigation_params
+from asvsim.mission.navigation_loop import navigation_params, run_navigated
 from asvsim.mission.runner import uses_navigation
 from asvsim.mission.scenario import Scenario
 from asvsim.mission.schema import SCHEMA
@@ -338,8 +338,11 @@ def design_for_scenario(
     (:func:`~asvsim.control.design.design_path_following`) with the Butterworth radius whose
     K_p saturates the scenario's yaw-moment limit at ``saturation_heading_error_deg``, lowered
     when guidance runs on the navigation estimate to the radius whose cross-track feedback
-    meets three standard deviations of GNSS position noise without saturating
-    (:func:`~asvsim.control.design.radius_for_position_noise`); the blended law's heading scale
+    meets three standard deviations of the estimate's position error without saturating
+    (:func:`~asvsim.control.design.radius_for_position_noise`). That error is identified by
+    simulation (:func:`identify_navigation_error`): one mission of the scenario, seed
+    ``scenario.seed``, flown with the design for the GNSS fix noise; it holds the noise the
+    filter leaves and its lag behind an unmodelled current. The blended law's heading scale
     is widened for the crab angle of the scenario's strongest current (mean speed times
     1 + its variation).
 
@@ -363,19 +366,63 @@ def design_for_scenario(
     nomoto = identify_nomoto(vessel, speed_mps=U)
     max_moment = scenario.cfg["control"]["max_yaw_moment_Nm"]
     radius = radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg)
+    env = scenario.cfg["environment"]
+    crab = crab_angle_rad(env["current_speed_mps"] * (1.0 + env["current_variation"]), U)
+
+    def design(radius_radps: float) -> tuple[dict[str, float], Any]:
+        gains = design_path_following(nomoto, U, radius_radps)
+        overrides = {
+            "control.heading_kp": gains.kp,
+            "control.heading_kd": gains.kd,
+            **design_guidance(scenario.cfg["guidance"]["law"], gains, crab, scenario.cfg["guidance"]),
+        }
+        return overrides, gains
+
     if navigation == "scenario" and uses_navigation(scenario):
+        # first pass: the GNSS fix noise (the estimate is no worse than the fixes it filters)
         _, _, gnss = navigation_params(scenario, scenario.seed)
         sigma = float(np.sqrt(np.mean(np.square(gnss.noise_m))))
         radius = min(radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
-    gains = design_path_following(nomoto, U, radius)
-    env = scenario.cfg["environment"]
-    crab = crab_angle_rad(env["current_speed_mps"] * (1.0 + env["current_variation"]), U)
-    overrides = {
-        "control.heading_kp": gains.kp,
-        "control.heading_kd": gains.kd,
-        **design_guidance(scenario.cfg["guidance"]["law"], gains, crab, scenario.cfg["guidance"]),
-    }
+        # second pass: the estimate's error identified on the mission flown with that design
+        sigma = identify_navigation_error(scenario.with_overrides(design(radius)[0]))
+        radius = min(radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg),
+                     radius_for_position_noise(nomoto, U, max_moment, sigma))
+    overrides, gains = design(radius)
     return overrides, nomoto, gains
+
+
+def identify_navigation_error(scenario: Scenario, seed: int | None = None) -> float:
+    """Per-axis RMS error (m) of the EKF's horizontal position estimate on one simulated mission.
+
+    The mission is flown as ``asvsim run`` flies it (guidance and control on the estimate, in
+    the scenario's current, wind and waves), so the figure holds everything the cross-track
+    feedback will read that is not the vessel's own motion: the fixes' noise the filter leaves,
+    and its lag behind what its model does not know (an unmodelled current biases the estimate
+    down-current). It is to navigation what the zig-zag is to the Nomoto model: the design
+    identifies it by simulation because no closed form knows the scenario's disturbances.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        A sensor-equipped scenario (with the gains to fly).
+    seed : int, optional
+        Mission seed (default: the scenario's).
+
+    Returns
+    -------
+    float
+        ``sqrt(mean(|p_hat - p|^2) / 2)`` over the GNSS epochs, m.
+
+    Raises
+    ------
+    TuningError
+        If the run yields no finite estimate.
+    """
+    _, record = run_navigated(scenario, scenario.seed if seed is None else seed)
+    d = record.estimate[:, :2] - record.truth[:, :2]
+    if d.size == 0 or not np.all(np.isfinite(d)):
+        raise TuningError(f"{scenario.where}: the navigation run gave no finite position estimate")
+    return float(np.sqrt(np.mean(np.square(d))))
 
 
 def _nelder_mead(f_batch, x0: np.ndarray, budget: int, rng: np.random.Generator) -> None:

@@ -167,22 +167,40 @@ def test_cli_help_names_every_registered_choice():
     assert all(name in cmd.NAVIGATION_HELP for name in NAVIGATION_MODES)
 
 
-def test_design_with_the_ekf_in_the_loop_respects_the_gnss_noise():
+def test_design_with_the_ekf_in_the_loop_meets_the_identified_navigation_error():
     """With guidance on the estimate, the designed loop gain on the cross-track error meets
-    three GNSS standard deviations within the yaw-moment limit; on perfect navigation the
-    saturation radius alone sets the design (a faster loop)."""
+    three standard deviations of the estimate's error, identified on a simulated mission,
+    within the yaw-moment limit; on perfect navigation the saturation radius alone sets the
+    design (a faster loop); without sensors the noise limit does not apply."""
     from asvsim.control.design import NOISE_SIGMAS
-    from asvsim.mission.navigation_loop import navigation_params
 
-    s = Scenario.load(ROOT / "scenarios" / "field_disturbed.toml")
+    s = Scenario.load(ROOT / "scenarios" / "field_disturbed.toml").with_overrides(
+        {"scenario.max_duration_s": SHORT_S}
+    )
     over, _, gains = tu.design_for_scenario(s)
     _, _, perfect = tu.design_for_scenario(s, navigation="perfect")
     assert gains.radius_radps < perfect.radius_radps
-    sigma = float(np.sqrt(np.mean(np.square(navigation_params(s, s.seed)[2].noise_m))))
+    # the error was identified on the first (GNSS-limited) design; it hardly depends on the
+    # gains, so flying the final design gives nearly the same figure
+    sigma = tu.identify_navigation_error(s.with_overrides(over))
     moment = over["control.heading_kp"] * over["guidance.cross_track_gain_per_m"] * NOISE_SIGMAS * sigma
-    assert moment == pytest.approx(s.cfg["control"]["max_yaw_moment_Nm"], rel=1e-6)
-    # the short fixture has no sensors: the noise limit does not apply
+    assert moment == pytest.approx(s.cfg["control"]["max_yaw_moment_Nm"], rel=0.05)
     _, _, g_short = tu.design_for_scenario(
         Scenario.from_dict({k: v for k, v in s.raw.items() if k != "world"}, s.base_dir, s.where)
     )
     assert g_short.radius_radps == pytest.approx(perfect.radius_radps)
+
+
+def test_identified_navigation_error_holds_the_filter_noise_and_the_current_lag():
+    """The identified error of the estimate is below the GNSS fix noise it filters in still
+    water, and an unmodelled current adds its lag (the estimate trails down-current)."""
+    from asvsim.mission.navigation_loop import navigation_params
+
+    s = Scenario.load(ROOT / "scenarios" / "field_disturbed.toml").with_overrides(
+        {"scenario.max_duration_s": SHORT_S}
+    )
+    gnss_sigma = float(np.sqrt(np.mean(np.square(navigation_params(s, s.seed)[2].noise_m))))
+    still = tu.identify_navigation_error(s.with_overrides({"environment.current_speed_mps": 0.0}))
+    drift = tu.identify_navigation_error(s)
+    assert 0.0 < still < gnss_sigma
+    assert drift > 1.5 * still
