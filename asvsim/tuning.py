@@ -385,8 +385,10 @@ def design_for_scenario(
         radius = min(radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
         # second pass: the estimate's error identified on the mission flown with that design
         sigma = identify_navigation_error(scenario.with_overrides(design(radius)[0]))
-        radius = min(radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg),
-                     radius_for_position_noise(nomoto, U, max_moment, sigma))
+        radius = min(
+            radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg),
+            radius_for_position_noise(nomoto, U, max_moment, sigma),
+        )
     overrides, gains = design(radius)
     return overrides, nomoto, gains
 

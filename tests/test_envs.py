@@ -373,7 +373,9 @@ def test_local_update_single_cell_is_scalar_kalman():
     mean, var, truth = np.zeros((3, 3)), np.full((3, 3), 100.0), np.full((3, 3), 4.0)
     water = np.ones((3, 3), np.uint8)
     # sample exactly at the centre of cell (1, 1), footprint 0: rho = 1, r = noise variance
-    dv, dse = local_update(mean, var, truth, water, 0.0, 0.0, 2.0, 3.0, 3.0, 5.0, 1.0, 100.0, 1.0, 0, 0.0)
+    dv, dse = local_update(
+        mean, var, truth, water, 0.0, 0.0, 2.0, 3.0, 3.0, 5.0, 1.0, 100.0, 1.0, 0, 0.0, np.empty(1)
+    )
     k = 100.0 / 101.0
     assert mean[1, 1] == pytest.approx(5.0 * k)
     assert var[1, 1] == pytest.approx(100.0 / 101.0)
@@ -391,7 +393,9 @@ def test_local_update_bookkeeping_and_monotone_variance(pn, pe, z):
     water = (rng.uniform(size=(5, 5)) > 0.2).astype(np.uint8)
     v0, m0 = var.copy(), mean.copy()
     se0 = ((mean - truth) ** 2 * water).sum()
-    dv, dse = local_update(mean, var, truth, water, 0.0, 0.0, 4.0, pn, pe, z, 0.5, 25.0, 6.0, 2, 0.05)
+    dv, dse = local_update(
+        mean, var, truth, water, 0.0, 0.0, 4.0, pn, pe, z, 0.5, 25.0, 6.0, 2, 0.05, np.empty(5)
+    )
     assert dv == pytest.approx((var - v0).sum(), abs=1e-9)
     assert dse == pytest.approx(((mean - truth) ** 2 * water).sum() - se0, abs=1e-9)
     assert (var <= v0 + 1e-12).all()

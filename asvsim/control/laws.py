@@ -15,9 +15,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from numba import njit
 
 from asvsim.guidance.laws import wrap
+from asvsim.jit import kernel
 from asvsim.vessel.layout import P_YT
 from asvsim.vessel.thrusters import command_for_thrust, thrust_limits_N
 
@@ -47,14 +47,14 @@ def control_params(cfg: Mapping, X_u: float, X_uu: float) -> np.ndarray:
     return cp
 
 
-@njit(cache=True)
+@kernel
 def heading_pd(psi_d, psi, r, cp):
     """Yaw moment (N m) from the PD heading law."""
     n = cp[C_KP_PSI] * wrap(psi_d - psi) - cp[C_KD_PSI] * r
     return min(max(n, -cp[C_N_MAX]), cp[C_N_MAX])
 
 
-@njit(cache=True)
+@kernel
 def speed_pi(u_d, u, cp, cs, dt):
     """Surge force (N) from the speed loop; updates the integral in ``cs`` (anti-windup clamp)."""
     e = u_d - u
@@ -63,7 +63,7 @@ def speed_pi(u_d, u, cp, cs, dt):
     return ff + cp[C_KP_U] * e + cs[K_INT]
 
 
-@njit(cache=True)
+@kernel
 def allocate(x_force, n_moment, va, pv):
     """Thruster commands (port, starboard) in [-1, 1] for surge force and yaw moment."""
     t_min, t_max = thrust_limits_N(va, pv)

@@ -19,7 +19,6 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-from numba import njit
 
 from asvsim.control.laws import (
     allocate,
@@ -32,6 +31,7 @@ from asvsim.guidance.laws import (
     GUIDANCE_LAWS,
     guidance_params,
 )
+from asvsim.jit import kernel
 from asvsim.mission.schema import SCHEMA
 from asvsim.vessel.disturbances import Environment, current_velocity, draw_tables, wave_load, wind_velocity
 from asvsim.vessel.integrator import rk4_step
@@ -45,7 +45,7 @@ DEFAULT_DT_S = 0.05
 DEFAULT_SUBSTEPS = 5
 
 
-@njit(cache=True)
+@kernel
 def advance_period(
     xi,
     pvi,

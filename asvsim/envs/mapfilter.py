@@ -27,16 +27,17 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from asvsim.jit import kernel
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def cell_coords(n0, e0, cell, pn, pe):
     """Continuous cell coordinates (fi, fj) of a point: cell centres sit at integers."""
     return (pn - n0) / cell - 0.5, (pe - e0) / cell - 0.5
 
 
-@njit(cache=True)
+@kernel
 def bilinear(grid, n0, e0, cell, pn, pe):
     """Bilinear interpolation of ``grid`` (values at cell centres) at (pn, pe), clamped."""
     ny, nx = grid.shape
@@ -52,9 +53,9 @@ def bilinear(grid, n0, e0, cell, pn, pe):
     )
 
 
-@njit(cache=True)
+@kernel
 def local_update(
-    mean, var, truth, water, n0, e0, cell, pn, pe, z, noise_var, prior_var, corr_len, radius, rho_min
+    mean, var, truth, water, n0, e0, cell, pn, pe, z, noise_var, prior_var, corr_len, radius, rho_min, rho_e
 ):
     """Kalman-update the cells around sample ``z`` taken at (pn, pe), in place.
 
@@ -67,6 +68,7 @@ def local_update(
     z : the sample (nT); noise_var its noise variance (nT^2).
     prior_var : sigma_p^2 (nT^2); corr_len : l (m); radius : footprint half-width (cells).
     rho_min : smallest correlation that still updates a cell.
+    rho_e : (>= 2 radius + 1,) scratch for the east factors of the correlation.
 
     Returns
     -------
@@ -79,7 +81,6 @@ def local_update(
     inv2l2 = 0.5 / (corr_len * corr_len)
     j_lo, j_hi = max(jc - radius, 0), min(jc + radius + 1, nx)
     # the squared-exponential correlation is separable: rho = rho_n(i) rho_e(j)
-    rho_e = np.empty(max(j_hi - j_lo, 0))
     for j in range(j_lo, j_hi):
         de = (j + 0.5) * cell + e0 - pe
         rho_e[j - j_lo] = math.exp(-de * de * inv2l2)
@@ -108,7 +109,7 @@ def local_update(
     return d_var, d_se
 
 
-@njit(cache=True)
+@kernel
 def write_patch(mean, var, water, n0, e0, cell, pn, pe, half, sigma_p, mean_clip, out, offset):
     """Write the egocentric (north-up, vessel-centred) patch of mean and std into ``out``.
 
@@ -140,7 +141,7 @@ def write_patch(mean, var, water, n0, e0, cell, pn, pe, half, sigma_p, mean_clip
             k2 += 1
 
 
-@njit(cache=True)
+@kernel
 def point_in_polygon(pn, pe, poly, n_poly):
     """Even-odd rule: True when (pn, pe) is inside the polygon of ``n_poly`` (north, east) vertices."""
     inside = False

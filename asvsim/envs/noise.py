@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from asvsim.jit import kernel
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -23,7 +24,7 @@ _ONE = np.uint64(1)
 _INV_2_53 = 1.0 / 9007199254740992.0
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def splitmix64(z):
     """SplitMix64 finaliser of a uint64 (a bijective, well-mixed hash)."""
     z = z + _GOLDEN
@@ -32,7 +33,7 @@ def splitmix64(z):
     return z ^ (z >> _S31)
 
 
-@njit(cache=True)
+@kernel
 def normal_at(key, counter):
     """Standard normal deviate number ``counter`` (uint64) of the stream ``key`` (uint64)."""
     a = splitmix64(key ^ splitmix64(_TWO * counter))

@@ -21,6 +21,7 @@ from asvsim.envs.dynamics import advance_period
 from asvsim.envs.mapfilter import bilinear, local_update, point_in_polygon, write_patch
 from asvsim.envs.noise import normal_at
 from asvsim.guidance.laws import G_SPEED, S_DIST, S_DONE, S_K, S_LE, S_LN, S_PE, S_PN, S_YINT, guidance_tick
+from asvsim.jit import kernel
 from asvsim.vessel.layout import NX, X_E, X_EJ, X_N, X_PSI, X_R, X_U, X_V
 
 # survey parameter row (shared by all rows of a batch)
@@ -43,13 +44,13 @@ N_STATE_OBS = 11
 GRAD_EPS_M = 1e-6
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _clip(v, lo, hi):
     return min(max(v, lo), hi)
 
 
-@njit(cache=True)
-def sample_row(i, x, mean, var, truth, water, keys, ss, sp):
+@kernel
+def sample_row(i, x, mean, var, truth, water, keys, ss, sp, rho_e):
     """Take one calibrated sample at vessel i's position and update its map (in place)."""
     pn, pe = x[i, X_N], x[i, X_E]
     n0, e0, cell = sp[SP_N0], sp[SP_E0], sp[SP_CELL]
@@ -76,13 +77,14 @@ def sample_row(i, x, mean, var, truth, water, keys, ss, sp):
         sp[SP_CORR],
         int(sp[SP_FOOT]),
         sp[SP_RHO_MIN],
+        rho_e,
     )
     ss[i, SS_VAR] += d_var
     ss[i, SS_SE] += d_se
     return d_var, d_se
 
 
-@njit(cache=True)
+@kernel
 def termination_row(i, x, poly, n_poly, sp):
     """Termination code of vessel i's current state (see TERM_*)."""
     pn, pe = x[i, X_N], x[i, X_E]
@@ -95,7 +97,7 @@ def termination_row(i, x, poly, n_poly, sp):
     return TERM_NONE
 
 
-@njit(cache=True)
+@kernel
 def observe_row(i, x, mean, var, water, ss, sp, obs):
     """Write environment i's observation row (layout O_* then the two patches)."""
     o = obs[i]
@@ -130,7 +132,7 @@ def observe_row(i, x, mean, var, water, ss, sp, obs):
     )
 
 
-@njit(cache=True)
+@kernel
 def step_row(
     i,
     act,
@@ -160,8 +162,9 @@ def step_row(
     trunc,
     k4,
     tmp,
+    rho_e,
 ):
-    """Advance environment i by one action (see module doc)."""
+    """Advance environment i by one action (see module doc); k4, tmp, rho_e are scratch."""
     xi = x[i]
     mode = int(sp[SP_MODE])
     dt = sp[SP_DT]
@@ -224,7 +227,7 @@ def step_row(
             tmp,
         )
         done_periods += 1
-        dv, dse = sample_row(i, x, mean, var, truth, water, keys, ss, sp)
+        dv, dse = sample_row(i, x, mean, var, truth, water, keys, ss, sp, rho_e)
         d_var += dv
         d_se += dse
         code = termination_row(i, x, poly, n_poly, sp)
@@ -277,6 +280,7 @@ def step_serial(
     """Step every active row, one after another (the single-environment driver)."""
     k4 = np.empty((4, NX))
     tmp = np.empty(NX)
+    rho_e = np.empty(2 * int(sp[SP_FOOT]) + 1)
     for i in range(x.shape[0]):
         if active[i]:
             step_row(
@@ -308,6 +312,7 @@ def step_serial(
                 trunc,
                 k4,
                 tmp,
+                rho_e,
             )
 
 
@@ -346,6 +351,7 @@ def step_parallel(
     for c in prange(n_chunks):
         k4 = np.empty((4, NX))
         tmp = np.empty(NX)
+        rho_e = np.empty(2 * int(sp[SP_FOOT]) + 1)
         for i in range(c * n // n_chunks, (c + 1) * n // n_chunks):
             if active[i]:
                 step_row(
@@ -377,15 +383,17 @@ def step_parallel(
                     trunc,
                     k4,
                     tmp,
+                    rho_e,
                 )
 
 
 @njit(cache=True)
 def start_rows(rows, x, mean, var, truth, water, keys, ss, sp, obs):
     """After a reset of ``rows``: first sample and map update, exact sums, observation."""
+    rho_e = np.empty(2 * int(sp[SP_FOOT]) + 1)
     for i in rows:
         ss[i, SS_PN], ss[i, SS_PE] = x[i, X_N], x[i, X_E]
-        sample_row(i, x, mean, var, truth, water, keys, ss, sp)
+        sample_row(i, x, mean, var, truth, water, keys, ss, sp, rho_e)
         ss[i, SS_GRAD] = 0.0
         v = 0.0
         se = 0.0

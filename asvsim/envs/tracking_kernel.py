@@ -16,6 +16,7 @@ from numba import njit, prange
 
 from asvsim.envs.dynamics import advance_period
 from asvsim.guidance.laws import S_CT, S_DONE, S_K, S_PE, S_PN, S_PSI_D, guidance_tick, wrap
+from asvsim.jit import kernel
 from asvsim.vessel.layout import NX, X_CP, X_CS, X_E, X_EJ, X_N, X_PSI, X_R, X_U, X_V
 
 # tracking parameter row
@@ -34,12 +35,12 @@ TERM_NONE, TERM_COMPLETED, TERM_LOST = 0, 1, 2
 N_OBS = 15
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _clip(v, lo, hi):
     return min(max(v, lo), hi)
 
 
-@njit(cache=True)
+@kernel
 def path_coordinate(i, x, gs, wp, n_wp, cum):
     """Distance along the plan (m): completed legs plus the projection on the current leg."""
     k = int(gs[i, S_K])
@@ -54,7 +55,7 @@ def path_coordinate(i, x, gs, wp, n_wp, cum):
     return cum[i, k - 1] + _clip(proj, 0.0, length)
 
 
-@njit(cache=True)
+@kernel
 def observe_row(i, x, gs, wp, n_wp, ts, tp, obs):
     """Write environment i's observation row (layout O_*)."""
     o = obs[i]
@@ -84,7 +85,7 @@ def observe_row(i, x, gs, wp, n_wp, ts, tp, obs):
     o[O_TIME] = _clip(1.0 - ts[i, TS_T] / tp[TP_TLIMIT], 0.0, 1.0)
 
 
-@njit(cache=True)
+@kernel
 def guide_row(i, x, gs, gp, wp, n_wp, ts, period):
     """Run the waypoint manager at vessel i's position; store its errors in ``ts``."""
     xi = x[i]
@@ -100,7 +101,7 @@ def guide_row(i, x, gs, gp, wp, n_wp, ts, period):
         ts[i, TS_DIST] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def step_row(
     i,
     act,

@@ -26,7 +26,8 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-from numba import njit
+
+from asvsim.jit import kernel
 
 GUIDANCE_LAWS: dict[str, int] = {"blended": 0, "los": 1, "lookahead": 2, "ilos": 3}
 
@@ -53,13 +54,13 @@ def guidance_params(cfg: Mapping, speed_mps: float) -> np.ndarray:
     return gp
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def wrap(a: float) -> float:
     """Wrap an angle to [-pi, pi)."""
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-@njit(cache=True)
+@kernel
 def path_errors(pn, pe, tn, te, cn, ce):
     """(psi_LOS, alpha, d_e) for previous waypoint p, target t and vessel c (see module doc)."""
     psi_los = math.atan2(te - ce, tn - cn)
@@ -69,7 +70,7 @@ def path_errors(pn, pe, tn, te, cn, ce):
     return psi_los, alpha, d_e
 
 
-@njit(cache=True)
+@kernel
 def passed_target(pn, pe, tn, te, cn, ce, accept_m) -> bool:
     """True when the vessel is within ``accept_m`` of t or past the perpendicular at t."""
     if math.hypot(tn - cn, te - ce) < accept_m:
@@ -77,7 +78,7 @@ def passed_target(pn, pe, tn, te, cn, ce, accept_m) -> bool:
     return (tn - pn) * (cn - tn) + (te - pe) * (ce - te) > 0.0
 
 
-@njit(cache=True)
+@kernel
 def heading_command(law, psi_los, alpha, d_e, psi_c, s_since_switch, y_int, gp):
     """Desired heading (rad) of guidance law ``law`` and the ILOS integrator's derivative."""
     if law == 1:  # los
@@ -94,7 +95,7 @@ def heading_command(law, psi_los, alpha, d_e, psi_c, s_since_switch, y_int, gp):
     return wrap(psi_ct + w * wrap(psi_los - psi_ct)), 0.0
 
 
-@njit(cache=True)
+@kernel
 def guidance_tick(gs, gp, wp, n_wp, cn, ce, psi_c, dt):
     """Advance the waypoint manager by one control tick and return the desired heading.
 

@@ -16,6 +16,7 @@ from numba import njit, prange
 
 from asvsim.control.laws import allocate, heading_pd, speed_pi
 from asvsim.guidance.laws import G_SPEED, S_CT, S_DONE, S_K, S_PSI_D, S_PSI_E, guidance_tick
+from asvsim.jit import kernel
 from asvsim.vessel.disturbances import current_velocity, wave_load, wind_velocity
 from asvsim.vessel.integrator import rk4_step
 from asvsim.vessel.layout import NX, X_CP, X_CS, X_E, X_EJ, X_N, X_PSI, X_R, X_U, X_V
@@ -35,15 +36,14 @@ RECORD_NAMES = (
 PARALLEL_MIN_VESSELS = 64  # below this, waking the thread pool costs more than it saves
 
 
-@njit(cache=True)
+@kernel
 def vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
-                 step0, dt, n_steps, record_every, rec, n_rec, stop_when_done):  # fmt: skip
-    """Advance vessel ``i`` by ``n_steps`` steps (arguments as :func:`run_closed_loop`).
+                 step0, dt, n_steps, record_every, rec, n_rec, stop_when_done, k4, tmp):  # fmt: skip
+    """Advance vessel ``i`` by ``n_steps`` steps (arguments as :func:`run_closed_loop`; ``k4``
+    (4, NX) and ``tmp`` (NX,) are RK4 scratch).
 
     Returns 1 while the vessel still has waypoints to reach, else 0.
     """
-    k4 = np.empty((4, NX))
-    tmp = np.empty(NX)
     xi = x[i]
     for j in range(n_steps):
         step = step0 + j
@@ -123,9 +123,12 @@ def run_closed_loop(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
         Number of vessels still running.
     """
     running = 0
+    k4 = np.empty((4, NX))
+    tmp = np.empty(NX)
     for i in range(x.shape[0]):
         running += vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
-                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done)  # fmt: skip
+                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done,
+                                k4, tmp)  # fmt: skip
     return running
 
 
@@ -138,6 +141,9 @@ def run_closed_loop_parallel(x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, 
     """
     running = 0
     for i in prange(x.shape[0]):
+        k4 = np.empty((4, NX))
+        tmp = np.empty(NX)
         running += vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, nav, use_nav,
-                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done)  # fmt: skip
+                                step0, dt, n_steps, record_every, rec, n_rec, stop_when_done,
+                                k4, tmp)  # fmt: skip
     return running

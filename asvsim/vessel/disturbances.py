@@ -34,8 +34,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from asvsim.jit import kernel
 from asvsim.vessel.params import GRAVITY_MPS2, Coefficients, VesselParams
 
 # wave component columns
@@ -208,7 +208,7 @@ def draw_tables(
     return sc, waves, gusts, current
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def _harmonic(t, comps, n):
     acc = 0.0
     for i in range(n):
@@ -216,7 +216,7 @@ def _harmonic(t, comps, n):
     return acc
 
 
-@njit(cache=True)
+@kernel
 def current_velocity(t, sc, current):
     """Current velocity (north, east) in m/s at time ``t`` (direction of flow)."""
     speed, direction = sc[E_CUR_SPEED], sc[E_CUR_DIR]
@@ -229,7 +229,7 @@ def current_velocity(t, sc, current):
     return speed * math.cos(direction), speed * math.sin(direction)
 
 
-@njit(cache=True)
+@kernel
 def wind_velocity(t, sc, gusts):
     """Wind velocity (north, east) in m/s the air moves toward, at time ``t``."""
     if sc[E_WIND_SPEED] == 0.0:  # calm air: gusts are drawn only with a mean wind
@@ -239,7 +239,7 @@ def wind_velocity(t, sc, gusts):
     return speed * math.cos(toward), speed * math.sin(toward)
 
 
-@njit(cache=True)
+@kernel
 def wave_load(t, north, east, psi, sc, waves):
     """First-order wave load plus mean drift (X, Y, N) in body axes (see module doc)."""
     fx = 0.0

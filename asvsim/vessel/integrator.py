@@ -7,13 +7,12 @@ stability region; the tests check convergence against a finer step.
 
 from __future__ import annotations
 
-from numba import njit
-
+from asvsim.jit import kernel
 from asvsim.vessel.layout import NX
 from asvsim.vessel.model import derivative
 
 
-@njit(cache=True)
+@kernel
 def rk4_step(x, pv, dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k, tmp):
     """Advance ``x`` in place by one classical Runge-Kutta step of ``dt`` seconds.
 

@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
+from asvsim.jit import kernel
 from asvsim.vessel.layout import (
     NX,
     P_M,
@@ -64,7 +65,7 @@ from asvsim.vessel.layout import (
 from asvsim.vessel.thrusters import current_A, thrust_N
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, pv) -> tuple:
     """Wind force and moment (X, Y, N) in body axes.
 
@@ -86,7 +87,7 @@ def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, 
     return -pv[P_WX] * q * cg, pv[P_WY] * q * sg, pv[P_WN] * q * 2.0 * sg * cg
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def body_acceleration(u, v, r, fx, fy, fn, pv):
     """nu_r_dot = M^-1 (tau - C(nu_r) nu_r - D(nu_r) nu_r) for a total load tau = (fx, fy, fn).
 
@@ -142,7 +143,7 @@ def body_acceleration_jacobian(u, v, r, pv):
     return J
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n, wind_e, out):
     """Time derivative of the vessel state ``x`` (layout in :mod:`asvsim.vessel.layout`).
 

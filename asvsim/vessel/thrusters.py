@@ -20,14 +20,13 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from asvsim.jit import kernel
 from asvsim.vessel.layout import P_IB, P_IIDLE, P_KQ, P_REV, P_TB, P_V0
 
 COMMAND_EPS = 1e-9
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def thrust_N(c: float, va: float, pv) -> float:
     """Thrust of one thruster (N, along body x) at command ``c`` and advance speed ``va``."""
     if c >= 0.0:
@@ -35,7 +34,7 @@ def thrust_N(c: float, va: float, pv) -> float:
     return -pv[P_REV] * pv[P_TB] * c * c
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def current_A(c: float, va: float, pv) -> float:
     """Electrical current (A) drawn by one thruster at command ``c`` and advance ``va``."""
     a = abs(c)
@@ -45,13 +44,13 @@ def current_A(c: float, va: float, pv) -> float:
     return pv[P_IB] * max(a * a * a - pv[P_KQ] * a * a * adv, 0.0) + pv[P_IIDLE]
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def thrust_limits_N(va: float, pv) -> tuple:
     """(minimum, maximum) thrust available at advance speed ``va``."""
     return thrust_N(-1.0, va, pv), thrust_N(1.0, va, pv)
 
 
-@njit(cache=True, inline="always")
+@kernel(inline="always")
 def command_for_thrust(thrust: float, va: float, pv) -> float:
     """The command c in [-1, 1] that gives ``thrust`` at advance speed ``va`` (inverse of T)."""
     if thrust >= 0.0:
