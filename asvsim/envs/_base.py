@@ -19,6 +19,8 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from asvsim.jit import kernel
+
 #: blocks of rows a parallel kernel call spreads over its threads
 ROW_CHUNKS = 16
 
@@ -51,16 +53,39 @@ def check_action(
     want = space.shape if batch is None else (batch, *space.shape)
     if a.shape != want:
         raise ValueError(f"{env_name}: action {action!r} has shape {a.shape}, expected {want}")
-    if np.isnan(a).any():
+    rows = a.reshape(-1, int(np.prod(space.shape)))
+    out = np.empty_like(rows)
+    n_clipped = np.empty(rows.shape[0], np.int64)
+    low = space.low.astype(np.float64).ravel()
+    high = space.high.astype(np.float64).ravel()
+    if _clip_rows(rows, low, high, out, n_clipped):
         raise ValueError(
             f"{env_name}: action {action!r} contains NaN; actions must be numbers in "
             f"[{space.low.min():g}, {space.high.max():g}]"
         )
-    a = a.reshape(-1, *space.shape)
-    low, high = space.low.astype(np.float64), space.high.astype(np.float64)
-    outside = (a < low) | (a > high)
-    clipped = np.clip(a, low, high)
-    return clipped, outside.reshape(a.shape[0], -1).sum(axis=1)
+    return out.reshape(-1, *space.shape), n_clipped
+
+
+@kernel
+def _clip_rows(a, low, high, out, n_clipped):
+    """One pass over an (rows, d) action batch: clip to [low, high] into ``out``, count the
+    clipped components of each row into ``n_clipped``; True when a component is NaN."""
+    nan = False
+    for i in range(a.shape[0]):
+        c = 0
+        for j in range(a.shape[1]):
+            v = a[i, j]
+            if v != v:
+                nan = True
+            elif v < low[j]:
+                v = low[j]
+                c += 1
+            elif v > high[j]:
+                v = high[j]
+                c += 1
+            out[i, j] = v
+        n_clipped[i] = c
+    return nan
 
 
 class Core(ABC):
@@ -290,8 +315,11 @@ class CoreVectorEnv(VectorEnv):
 
     @staticmethod
     def _batched(info: dict[str, np.ndarray], mask: np.ndarray) -> dict[str, Any]:
+        """gymnasium's vector info layout: each key beside its ``_key`` mask (one fresh mask
+        array, shared by the keys of this call)."""
+        mask = mask.copy()
         out: dict[str, Any] = {}
         for k, v in info.items():
             out[k] = v
-            out["_" + k] = mask.copy()
+            out["_" + k] = mask
         return out

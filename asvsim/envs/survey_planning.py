@@ -66,6 +66,14 @@ U_SCALE_MPS = 2.0  # surge speed that reads 1 in the observation
 V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
 Z_CLIP = 5.0  # normalised field sample / gradient / map mean are clipped to +-Z_CLIP
+#: state-row columns the info dict reads, and the names they are read under
+INFO_SS_KEYS = (
+    "reward_info_gain", "reward_map_error", "reward_energy", "time_s", "se", "var",
+    "field_sample_nT", "periods", "termination",
+)  # fmt: skip
+INFO_SS_COLUMNS = np.array(
+    [K.SS_R_INFO, K.SS_R_ERR, K.SS_R_ENERGY, K.SS_T, K.SS_SE, K.SS_VAR, K.SS_Z, K.SS_PERIODS, K.SS_TERM]
+)
 MAX_START_DRAWS = 1000  # rejection draws of a start position on water
 
 
@@ -227,7 +235,7 @@ class SurveyCore(Core):
         self.sp = self._param_row()
         half = cfg.patch_half_cells
         self.n_obs = K.N_STATE_OBS + 2 * (2 * half + 1) ** 2
-        self.obs = np.zeros((n, self.n_obs))
+        self.obs = np.zeros((n, self.n_obs), np.float32)  # the kernel writes the observation
         self.single_observation_space = self._observation_space()
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.sources: list = [None] * n
@@ -347,7 +355,7 @@ class SurveyCore(Core):
 
     def observations(self, rows: np.ndarray | None = None) -> Any:
         sel = slice(None) if rows is None else rows
-        state = self.obs[sel].astype(np.float32)
+        state = self.obs.copy() if rows is None else self.obs[rows]
         if not self.cfg.map_observation:
             return state
         sigma = self.cfg.prior_std_nT
@@ -363,21 +371,23 @@ class SurveyCore(Core):
 
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
-        ss = self.ss[sel]
-        e = self.x[sel, X_EJ]
+        # one gather of the per-row bookkeeping, then a fresh row of it per key
+        ss = self.ss.T[INFO_SS_COLUMNS][:, sel]
+        cols = dict(zip(INFO_SS_KEYS, ss, strict=True))
+        e = self.x[sel, X_EJ].copy()
         return {
-            "reward_info_gain": ss[:, K.SS_R_INFO].copy(),
-            "reward_map_error": ss[:, K.SS_R_ERR].copy(),
-            "reward_energy": ss[:, K.SS_R_ENERGY].copy(),
-            "energy_J": e.copy(),
+            "reward_info_gain": cols["reward_info_gain"],
+            "reward_map_error": cols["reward_map_error"],
+            "reward_energy": cols["reward_energy"],
+            "energy_J": e,
             "energy_remaining_J": np.maximum(self.cfg.energy_budget_J - e, 0.0),
-            "time_s": ss[:, K.SS_T].copy(),
-            "time_remaining_s": np.maximum(self.cfg.time_limit_s - ss[:, K.SS_T], 0.0),
-            "map_rmse_nT": self.map_rmse_nT(rows),
-            "posterior_std_nT": np.sqrt(np.maximum(ss[:, K.SS_VAR], 0.0) / self.n_water),
-            "field_sample_nT": ss[:, K.SS_Z].copy(),
-            "control_periods": ss[:, K.SS_PERIODS].astype(np.int64),
-            "termination": ss[:, K.SS_TERM].astype(np.int64),
+            "time_s": cols["time_s"],
+            "time_remaining_s": np.maximum(self.cfg.time_limit_s - cols["time_s"], 0.0),
+            "map_rmse_nT": np.sqrt(np.maximum(cols["se"], 0.0) / self.n_water),
+            "posterior_std_nT": np.sqrt(np.maximum(cols["var"], 0.0) / self.n_water),
+            "field_sample_nT": cols["field_sample_nT"],
+            "control_periods": cols["periods"].astype(np.int64),
+            "termination": cols["termination"].astype(np.int64),
             "actions_clipped": self.clipped[sel].copy(),
             "action_clipped": self.clipped_now[sel].copy(),
         }

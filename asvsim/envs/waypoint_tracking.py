@@ -41,6 +41,15 @@ TERMINATION_REASONS: dict[int, str] = {
 U_SCALE_MPS = 2.0
 V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
+#: state-row columns the info dict reads, and the names they are read under
+INFO_TS_KEYS = (
+    "reward_progress", "reward_cross_track", "reward_heading", "reward_energy", "cross_track_m",
+    "heading_error_rad", "distance_to_target_m", "path_progress_m", "time_s", "termination",
+)  # fmt: skip
+INFO_TS_COLUMNS = np.array(
+    [K.TS_R_PROGRESS, K.TS_R_CT, K.TS_R_PSI, K.TS_R_ENERGY, K.TS_CT, K.TS_PSI_E, K.TS_DIST, K.TS_S,
+     K.TS_T, K.TS_TERM]
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -161,7 +170,7 @@ class TrackingCore(Core):
         self.x = np.zeros((n, NX))
         self.ts = np.zeros((n, K.NTS))
         self.tp = self._param_row()
-        self.obs = np.zeros((n, K.N_OBS))
+        self.obs = np.zeros((n, K.N_OBS), np.float32)  # the kernel writes the observation
         low = -np.ones(K.N_OBS, np.float32)
         low[[K.O_DIST, K.O_LEFT, K.O_TIME]] = 0.0
         self.single_observation_space = gym.spaces.Box(low, np.ones(K.N_OBS, np.float32), dtype=np.float32)
@@ -244,24 +253,17 @@ class TrackingCore(Core):
             K.step_serial(*args)
 
     def observations(self, rows: np.ndarray | None = None) -> np.ndarray:
-        return self.obs[slice(None) if rows is None else rows].astype(np.float32)
+        return self.obs.copy() if rows is None else self.obs[rows]
 
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
-        ts = self.ts[sel]
+        # one gather of the per-row bookkeeping, then a fresh row of it per key
+        ts = dict(zip(INFO_TS_KEYS, self.ts.T[INFO_TS_COLUMNS][:, sel], strict=True))
         return {
-            "reward_progress": ts[:, K.TS_R_PROGRESS].copy(),
-            "reward_cross_track": ts[:, K.TS_R_CT].copy(),
-            "reward_heading": ts[:, K.TS_R_PSI].copy(),
-            "reward_energy": ts[:, K.TS_R_ENERGY].copy(),
-            "cross_track_m": ts[:, K.TS_CT].copy(),
-            "heading_error_rad": ts[:, K.TS_PSI_E].copy(),
-            "distance_to_target_m": ts[:, K.TS_DIST].copy(),
-            "path_progress_m": ts[:, K.TS_S].copy(),
+            **{k: v for k, v in ts.items() if k != "termination"},
             "waypoint_index": self.gs[sel, S_K].astype(np.int64),
             "energy_J": self.x[sel, X_EJ].copy(),
-            "time_s": ts[:, K.TS_T].copy(),
-            "termination": ts[:, K.TS_TERM].astype(np.int64),
+            "termination": ts["termination"].astype(np.int64),
             "actions_clipped": self.clipped[sel].copy(),
             "action_clipped": self.clipped_now[sel].copy(),
         }
