@@ -3,7 +3,9 @@
 For each environment: a single env made with ``gymnasium.make`` (random actions, reset on
 episode end); the native vector env (``vectorization_mode="vector_entry_point"``) at
 N envs; and, as the baseline in the same run, gymnasium's ``SyncVectorEnv`` over N single
-envs (timed on fewer steps, reported per env-step so the figures compare directly).
+envs (timed on fewer steps, reported per env-step so the figures compare directly). The
+native and the SyncVectorEnv timings alternate over ``--rounds`` rounds and each keeps its
+best, so a slow spell of a shared machine does not favour either.
 Every env step is one control period (default 0.25 s = 5 RK4 steps of 0.05 s); the
 ``--substeps`` option measures another control period.
 
@@ -78,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--single-steps", type=int, default=5000)
     ap.add_argument("--vector-steps", type=int, default=200)
     ap.add_argument("--sync-steps", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3, help="alternating native / sync rounds (best of each)")
     ap.add_argument(
         "--substeps", type=int, default=None, help="RK4 steps per control period (default: env default)"
     )
@@ -96,11 +99,17 @@ def main(argv: list[str] | None = None) -> int:
         env_id = ENVS[key]
         single = single_steps_per_s(env_id, args.single_steps, **kw)
         vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kw)
-        native, ends = vector_env_steps_per_s(vec, args.vector_steps)
-        vec.close()
         sync = SyncVectorEnv([lambda env_id=env_id: gym.make(env_id, **kw) for _ in range(n)])
-        base, _ = vector_env_steps_per_s(sync, args.sync_steps)
+        # alternate the two over several rounds and keep each one's best (timeit's rule): a
+        # shared machine's slow spells then hit neither figure more than the other
+        rounds = [
+            (vector_env_steps_per_s(vec, args.vector_steps), vector_env_steps_per_s(sync, args.sync_steps)[0])
+            for _ in range(args.rounds)
+        ]
+        vec.close()
         sync.close()
+        native, ends = max(r[0] for r in rounds)
+        base = max(r[1] for r in rounds)
         ratio = native / base
         checks = (single >= TARGET_SINGLE, native >= TARGET_VECTOR, ratio >= TARGET_RATIO)
         ok &= all(checks)
@@ -113,7 +122,11 @@ def main(argv: list[str] | None = None) -> int:
             f"  native vector N={n:<5d} {native:12,.0f} env-steps/s  "
             f"(target {TARGET_VECTOR:,.0f}: {mark[1]}; {ends} episode ends)"
         )
-        print(f"  SyncVectorEnv N={n:<5d} {base:12,.0f} env-steps/s  (baseline, {args.sync_steps} steps)")
+        print(
+            f"  SyncVectorEnv N={n:<5d} {base:12,.0f} env-steps/s  (baseline, {args.sync_steps} steps; "
+            f"best of {args.rounds} rounds, each round's ratio: "
+            f"{', '.join(f'{r[0][0] / r[1]:.0f}x' for r in rounds)})"
+        )
         print(f"  native / sync ratio   {ratio:12.1f}x            (target {TARGET_RATIO:.0f}x: {mark[2]})")
     print(f"threading layer used: {numba.threading_layer()}; load average after {os.getloadavg()}")
     return 0 if ok else 1
