@@ -29,6 +29,8 @@ import numpy as np
 
 from asvsim.jit import kernel
 
+TWO_PI = 2.0 * math.pi
+
 GUIDANCE_LAWS: dict[str, int] = {"blended": 0, "los": 1, "lookahead": 2, "ilos": 3}
 
 # guidance parameter row
@@ -56,8 +58,12 @@ def guidance_params(cfg: Mapping, speed_mps: float) -> np.ndarray:
 
 @kernel(inline="always")
 def wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi)."""
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """Wrap an angle to [-pi, pi): ``a - 2 pi floor((a + pi) / (2 pi))``.
+
+    Written with floor rather than Python's float ``%``, which numba compiles to a call of
+    the C ``fmod`` (about a tenth of the controller's time in the environments' step).
+    """
+    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
 @kernel
