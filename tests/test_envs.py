@@ -174,8 +174,18 @@ def test_observations_are_fresh_arrays(env_id):
     assert not np.shares_memory(obs0, obs1)
     vec = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
     v0, _ = vec.reset(seed=0)
-    v1, *_ = vec.step(np.zeros((2, 2), np.float32))
+    out1 = vec.step(np.zeros((2, 2), np.float32))
+    v1, r1 = out1[0], out1[1]
+    kept = [a.copy() for a in out1[:4]]
     assert not np.shares_memory(v0, v1)
+    # what a step returned stays as it was through later steps and resets of some rows
+    out2 = vec.step(np.ones((2, 2), np.float32))
+    kept2 = [a.copy() for a in out2[:4]]
+    vec.reset(options={"reset_mask": np.array([True, False])})
+    vec.step(np.zeros((2, 2), np.float32))
+    for a, k in zip([*out1[:4], *out2[:4]], [*kept, *kept2], strict=True):
+        np.testing.assert_array_equal(a, k)
+    assert not np.shares_memory(out2[0], v1) and not np.shares_memory(out2[1], r1)
 
 
 @pytest.mark.parametrize("env_id", IDS)

@@ -94,6 +94,11 @@ class Core(ABC):
     Subclasses set ``name``, ``single_observation_space``, ``single_action_space`` and
     implement the abstract methods; ``clipped`` counts clipped action components per row
     over the current episode.
+
+    Output arrays are fresh each step, without copying: :meth:`step` hands the kernel new
+    reward, termination and observation arrays to write, and :meth:`state_observations` returns
+    the observation array itself. It is never written again: a reset that must change rows of
+    an observation already returned first takes a copy (:meth:`writable_observations`).
     """
 
     name: str
@@ -109,6 +114,8 @@ class Core(ABC):
         self.rew = np.zeros(self.n)
         self.term = np.zeros(self.n, bool)
         self.trunc = np.zeros(self.n, bool)
+        self.obs: np.ndarray = np.zeros((self.n, 0), np.float32)  # subclasses size it
+        self._obs_returned = False
 
     @abstractmethod
     def reset_rows(self, rows: np.ndarray, rngs: list[np.random.Generator]) -> None:
@@ -132,13 +139,31 @@ class Core(ABC):
         self.clipped_now[rows] = False
 
     def step(self, actions: np.ndarray, n_clipped: np.ndarray, active: np.ndarray) -> None:
-        """Step the active rows; inactive rows get reward 0 and no termination."""
-        self.rew[:] = 0.0
-        self.term[:] = False
-        self.trunc[:] = False
-        self.clipped_now[:] = (n_clipped > 0) & active
+        """Step the active rows; inactive rows get reward 0, no termination and keep their
+        observation. rew, term, trunc and obs are new arrays afterwards."""
+        self.rew = np.zeros(self.n)
+        self.term = np.zeros(self.n, bool)
+        self.trunc = np.zeros(self.n, bool)
+        obs = np.empty_like(self.obs)
+        if not active.all():
+            obs[~active] = self.obs[~active]
+        self.obs, self._obs_returned = obs, False
+        self.clipped_now = (n_clipped > 0) & active
         self.clipped[active] += n_clipped[active]
         self._kernel_step(actions, active)
+
+    def state_observations(self, rows: np.ndarray | None = None) -> np.ndarray:
+        """The observation rows (all rows: the current array itself, which is not written again)."""
+        if rows is None:
+            self._obs_returned = True
+            return self.obs
+        return self.obs[rows]
+
+    def writable_observations(self) -> np.ndarray:
+        """The observation array, copied first if it was returned (call before writing rows)."""
+        if self._obs_returned:
+            self.obs, self._obs_returned = self.obs.copy(), False
+        return self.obs
 
 
 def _row(obs: Any, i: int) -> Any:
@@ -290,7 +315,7 @@ class CoreVectorEnv(VectorEnv):
         else:
             active = self._active
         self.core.step(a, n_clip, active)
-        rew, term, trunc = self.core.rew.copy(), self.core.term.copy(), self.core.trunc.copy()
+        rew, term, trunc = self.core.rew, self.core.term, self.core.trunc  # fresh each step
         done = term | trunc
         extra: dict[str, Any] = {}
         if mode == AutoresetMode.SAME_STEP and done.any():
@@ -308,7 +333,7 @@ class CoreVectorEnv(VectorEnv):
                 "_final_info": done.copy(),
             }
         elif mode != AutoresetMode.SAME_STEP:
-            self._needs_reset = done.copy() if mode == AutoresetMode.NEXT_STEP else self._needs_reset
+            self._needs_reset = done if mode == AutoresetMode.NEXT_STEP else self._needs_reset
         info = self._batched(self.core.infos(), np.ones(self.num_envs, bool))
         info.update(extra)
         return self.core.observations(), rew, term, trunc, info

@@ -315,7 +315,7 @@ class SurveyCore(Core):
             self.keys,
             self.ss,
             self.sp,
-            self.obs,
+            self.writable_observations(),
         )
 
     # ------------------------------------------------------------------ step
@@ -355,7 +355,7 @@ class SurveyCore(Core):
 
     def observations(self, rows: np.ndarray | None = None) -> Any:
         sel = slice(None) if rows is None else rows
-        state = self.obs.copy() if rows is None else self.obs[rows]
+        state = self.state_observations(rows)
         if not self.cfg.map_observation:
             return state
         sigma = self.cfg.prior_std_nT

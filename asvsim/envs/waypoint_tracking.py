@@ -220,7 +220,7 @@ class TrackingCore(Core):
             self.cum,
             self.ts,
             self.tp,
-            self.obs,
+            self.writable_observations(),
         )
 
     def _kernel_step(self, actions: np.ndarray, active: np.ndarray) -> None:
@@ -253,7 +253,7 @@ class TrackingCore(Core):
             K.step_serial(*args)
 
     def observations(self, rows: np.ndarray | None = None) -> np.ndarray:
-        return self.obs.copy() if rows is None else self.obs[rows]
+        return self.state_observations(rows)
 
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
