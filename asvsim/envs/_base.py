@@ -23,6 +23,9 @@ from asvsim.jit import kernel
 
 #: blocks of rows a parallel kernel call spreads over its threads
 ROW_CHUNKS = 16
+#: blocks a thread takes at a time: one, so a thread that finishes early (rows near the area's
+#: edge are cheaper; a shared core is slower) takes the next block instead of idling
+PARALLEL_CHUNKSIZE = 1
 
 
 def check_action(
@@ -115,6 +118,7 @@ class Core(ABC):
         self.term = np.zeros(self.n, bool)
         self.trunc = np.zeros(self.n, bool)
         self.obs: np.ndarray = np.zeros((self.n, 0), np.float32)  # subclasses size it
+        self.all_rows = np.arange(self.n)
         self._obs_returned = False
 
     @abstractmethod

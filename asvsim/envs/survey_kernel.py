@@ -407,3 +407,35 @@ def start_rows(rows, x, mean, var, truth, water, keys, ss, sp, obs):
         ss[i, SS_VAR] = v
         ss[i, SS_SE] = se
         observe_row(i, x, mean, var, water, ss, sp, obs)
+
+
+#: the info dict's float entries (rows of the block :func:`write_info` fills), in order
+INFO_FLOAT_KEYS = (
+    "reward_info_gain", "reward_map_error", "reward_energy", "energy_J", "energy_remaining_J",
+    "time_s", "time_remaining_s", "map_rmse_nT", "posterior_std_nT", "field_sample_nT",
+)  # fmt: skip
+#: ... and its integer entries
+INFO_INT_KEYS = ("control_periods", "termination")
+
+
+@kernel
+def write_info(rows, x, ss, sp, out_f, out_i):
+    """Info values of ``rows`` into ``out_f`` (len(INFO_FLOAT_KEYS), m) and ``out_i``
+    (len(INFO_INT_KEYS), m), in one pass (column k is rows[k])."""
+    n_water = sp[SP_NWATER]
+    for k in range(rows.shape[0]):
+        i = rows[k]
+        e = x[i, X_EJ]
+        t = ss[i, SS_T]
+        out_f[0, k] = ss[i, SS_R_INFO]
+        out_f[1, k] = ss[i, SS_R_ERR]
+        out_f[2, k] = ss[i, SS_R_ENERGY]
+        out_f[3, k] = e
+        out_f[4, k] = max(sp[SP_EBUDGET] - e, 0.0)
+        out_f[5, k] = t
+        out_f[6, k] = max(sp[SP_TLIMIT] - t, 0.0)
+        out_f[7, k] = math.sqrt(max(ss[i, SS_SE], 0.0) / n_water)
+        out_f[8, k] = math.sqrt(max(ss[i, SS_VAR], 0.0) / n_water)
+        out_f[9, k] = ss[i, SS_Z]
+        out_i[0, k] = int(ss[i, SS_PERIODS])
+        out_i[1, k] = int(ss[i, SS_TERM])

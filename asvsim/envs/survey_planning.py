@@ -32,10 +32,11 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 from asvsim.envs import survey_kernel as K
-from asvsim.envs._base import Core, CoreEnv, CoreVectorEnv
+from asvsim.envs._base import PARALLEL_CHUNKSIZE, Core, CoreEnv, CoreVectorEnv
 from asvsim.envs.dynamics import DEFAULT_DT_S, DEFAULT_SUBSTEPS, DisturbanceBatch, vessel_rows
 from asvsim.envs.mapfilter import point_in_polygon, water_mask
 from asvsim.envs.noise import draw_key
@@ -45,7 +46,7 @@ from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import NS
 from asvsim.sensors.magnetometer import DEFAULT_NOISE_DENSITY_NT_RTHZ, noise_std_nT
 from asvsim.vessel.disturbances import Environment
-from asvsim.vessel.layout import NX, X_E, X_EJ, X_N, X_PSI, X_U
+from asvsim.vessel.layout import NX, X_E, X_N, X_PSI, X_U
 from asvsim.vessel.params import KNOT_MPS
 
 ENV_ID = "asvsim/SurveyPlanning-v0"
@@ -66,14 +67,6 @@ U_SCALE_MPS = 2.0  # surge speed that reads 1 in the observation
 V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
 Z_CLIP = 5.0  # normalised field sample / gradient / map mean are clipped to +-Z_CLIP
-#: state-row columns the info dict reads, and the names they are read under
-INFO_SS_KEYS = (
-    "reward_info_gain", "reward_map_error", "reward_energy", "time_s", "se", "var",
-    "field_sample_nT", "periods", "termination",
-)  # fmt: skip
-INFO_SS_COLUMNS = np.array(
-    [K.SS_R_INFO, K.SS_R_ERR, K.SS_R_ENERGY, K.SS_T, K.SS_SE, K.SS_VAR, K.SS_Z, K.SS_PERIODS, K.SS_TERM]
-)
 MAX_START_DRAWS = 1000  # rejection draws of a start position on water
 
 
@@ -349,7 +342,8 @@ class SurveyCore(Core):
             self.trunc,
         )
         if self.parallel:
-            K.step_parallel(*args, self.n_chunks)
+            with numba.parallel_chunksize(PARALLEL_CHUNKSIZE):
+                K.step_parallel(*args, self.n_chunks)
         else:
             K.step_serial(*args)
 
@@ -371,23 +365,13 @@ class SurveyCore(Core):
 
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
-        # one gather of the per-row bookkeeping, then a fresh row of it per key
-        ss = self.ss.T[INFO_SS_COLUMNS][:, sel]
-        cols = dict(zip(INFO_SS_KEYS, ss, strict=True))
-        e = self.x[sel, X_EJ].copy()
+        idx = self.all_rows if rows is None else np.asarray(rows, np.int64)
+        out_f = np.empty((len(K.INFO_FLOAT_KEYS), len(idx)))
+        out_i = np.empty((len(K.INFO_INT_KEYS), len(idx)), np.int64)
+        K.write_info(idx, self.x, self.ss, self.sp, out_f, out_i)
         return {
-            "reward_info_gain": cols["reward_info_gain"],
-            "reward_map_error": cols["reward_map_error"],
-            "reward_energy": cols["reward_energy"],
-            "energy_J": e,
-            "energy_remaining_J": np.maximum(self.cfg.energy_budget_J - e, 0.0),
-            "time_s": cols["time_s"],
-            "time_remaining_s": np.maximum(self.cfg.time_limit_s - cols["time_s"], 0.0),
-            "map_rmse_nT": np.sqrt(np.maximum(cols["se"], 0.0) / self.n_water),
-            "posterior_std_nT": np.sqrt(np.maximum(cols["var"], 0.0) / self.n_water),
-            "field_sample_nT": cols["field_sample_nT"],
-            "control_periods": cols["periods"].astype(np.int64),
-            "termination": cols["termination"].astype(np.int64),
+            **dict(zip(K.INFO_FLOAT_KEYS, out_f, strict=True)),
+            **dict(zip(K.INFO_INT_KEYS, out_i, strict=True)),
             "actions_clipped": self.clipped[sel].copy(),
             "action_clipped": self.clipped_now[sel].copy(),
         }

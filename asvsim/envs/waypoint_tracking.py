@@ -21,10 +21,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+import numba
 import numpy as np
 
 from asvsim.envs import tracking_kernel as K
-from asvsim.envs._base import Core, CoreEnv, CoreVectorEnv
+from asvsim.envs._base import PARALLEL_CHUNKSIZE, Core, CoreEnv, CoreVectorEnv
 from asvsim.envs.dynamics import DEFAULT_DT_S, DEFAULT_SUBSTEPS, DisturbanceBatch, vessel_rows
 from asvsim.envs.render import HumanViewer, tracking_frame
 from asvsim.errors import ScenarioError
@@ -248,7 +249,8 @@ class TrackingCore(Core):
             self.trunc,
         )
         if self.parallel:
-            K.step_parallel(*args, self.n_chunks)
+            with numba.parallel_chunksize(PARALLEL_CHUNKSIZE):
+                K.step_parallel(*args, self.n_chunks)
         else:
             K.step_serial(*args)
 
