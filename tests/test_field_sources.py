@@ -260,3 +260,27 @@ def test_source_set_round_trip_and_errors():
         Dipole.from_config({"position_m": [0, 0, 1], "moment_Am2": [1, 2]}, "d[0]")
     with pytest.raises(ScenarioError, match=r"missing key p.down_m"):
         Prism.from_config({"north_m": [0, 1], "east_m": [0, 1], "magnetization_Am": [0, 0, 1]}, "p")
+
+
+def test_grid_evaluation_equals_pointwise_evaluation():
+    """field_ned_grid (separable for the random field, meshgrid for the others) gives the
+    field_ned values at the grid's points, in (ny, nx, 3) layout."""
+    sources = SourceSet(
+        [
+            RandomField(25.0, 20.0, depth_m=8.0, extent_m=300.0, seed=11),
+            Dipole([10.0, -5.0, 6.0], [0.0, 300.0, 900.0]),
+            Prism([30.0, 50.0], [-20.0, 0.0], [5.0, 9.0], [0.4, 0.0, 0.6]),
+        ]
+    )
+    nn = np.linspace(-40.0, 60.0, 17)
+    ee = np.linspace(-30.0, 45.0, 13)
+    grid = sources.field_ned_grid(nn, ee, 1.5)
+    gn, ge = np.meshgrid(nn, ee, indexing="ij")
+    pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, 1.5)])
+    ref = sources.field_ned(pts).reshape(len(nn), len(ee), 3)
+    assert grid.shape == (17, 13, 3)
+    np.testing.assert_allclose(grid, ref, rtol=0, atol=1e-9 * np.abs(ref).max())
+    rf = sources.sources[0]
+    np.testing.assert_allclose(
+        rf.field_ned_grid(nn, ee, 1.5), rf.field_ned(pts).reshape(17, 13, 3), rtol=0, atol=1e-12 * 25.0
+    )

@@ -124,7 +124,4 @@ def anomaly_grid(
     ny, nx = shape
     nn = n0 + (np.arange(ny) + 0.5) * cell_m
     ee = e0 + (np.arange(nx) + 0.5) * cell_m
-    gn, ge = np.meshgrid(nn, ee, indexing="ij")
-    pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, cfg.sensor_depth_m)])
-    b = sources.field_ned(pts)
-    return (b @ cfg.field_direction_ned).reshape(ny, nx)
+    return sources.field_ned_grid(nn, ee, cfg.sensor_depth_m) @ cfg.field_direction_ned

@@ -85,6 +85,26 @@ class Source(ABC):
             Field (north, east, down) in nT.
         """
 
+    def field_ned_grid(self, north_m: ArrayLike, east_m: ArrayLike, down_m: float) -> NDArray[np.float64]:
+        """Anomaly field on the grid ``north_m`` x ``east_m`` at one depth.
+
+        Parameters
+        ----------
+        north_m, east_m : array_like, shapes (ny,) and (nx,)
+            Grid lines, local NED metres.
+        down_m : float
+            Depth of the grid (m, down positive).
+
+        Returns
+        -------
+        ndarray, shape (ny, nx, 3)
+            Field (north, east, down) in nT at (north_m[i], east_m[j], down_m).
+        """
+        nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
+        gn, ge = np.meshgrid(nn, ee, indexing="ij")
+        pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
+        return self.field_ned(pts).reshape(len(nn), len(ee), 3)
+
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
         """Plain-JSON description; ``from_config(to_dict())`` rebuilds the same source."""
@@ -554,6 +574,33 @@ class RandomField(Source):
                 out[s : s + step] += (np.sin(phase) * g) @ w_sin
         return out
 
+    def field_ned_grid(self, north_m: ArrayLike, east_m: ArrayLike, down_m: float) -> NDArray[np.float64]:
+        """:meth:`Source.field_ned_grid`, separably: each mode's phase k . p is k_n n + k_e e, so
+        cos and sin of it come from the angle sums of ``len(north) + len(east)`` evaluations per
+        mode rather than ``len(north) x len(east)``; the sum over modes is then one matrix product
+        per component (same values as :meth:`field_ned` to rounding)."""
+        nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
+        if down_m >= self.depth_m:
+            raise FieldModelError(
+                f"RandomField is defined above its magnetised sheet at depth {self.depth_m:g} m; "
+                f"got a grid at down = {down_m:g} m"
+            )
+        a, b = self._c.real, self._c.imag
+        kn, ke = self._khat[:, 0], self._khat[:, 1]
+        g = np.exp(self._k * down_m)
+        w_cos = np.stack([-b * kn, -b * ke, a], axis=1) * g[:, None]
+        w_sin = np.stack([-a * kn, -a * ke, -b], axis=1) * g[:, None]
+        pn, pe = np.outer(nn, self._kvec[:, 0]), np.outer(ee, self._kvec[:, 1])
+        cn, sn, ce, se = np.cos(pn), np.sin(pn), np.cos(pe), np.sin(pe)
+        # cos(pn + pe) w_c + sin(pn + pe) w_s = cn (ce w_c + se w_s) + sn (ce w_s - se w_c)
+        left = np.hstack([cn, sn])  # (ny, 2M)
+        out = np.empty((len(nn), len(ee), 3))
+        for c in range(3):
+            right = np.vstack([w_cos[:, c, None] * ce.T + w_sin[:, c, None] * se.T,
+                               w_sin[:, c, None] * ce.T - w_cos[:, c, None] * se.T])  # fmt: skip
+            out[:, :, c] = left @ right
+        return out
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "type": self.kind,
@@ -661,6 +708,17 @@ class SourceSet:
         out = dipole_field(self._dip_pos, self._dip_mom, p)
         for s in self._others:
             out += s.field_ned(p)
+        return out
+
+    def field_ned_grid(self, north_m: ArrayLike, east_m: ArrayLike, down_m: float) -> NDArray[np.float64]:
+        """Summed anomaly field (ny, nx, 3) in nT on a grid at one depth (see
+        :meth:`Source.field_ned_grid`)."""
+        nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
+        gn, ge = np.meshgrid(nn, ee, indexing="ij")
+        pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
+        out = dipole_field(self._dip_pos, self._dip_mom, pts).reshape(len(nn), len(ee), 3)
+        for s in self._others:
+            out += s.field_ned_grid(nn, ee, down_m)
         return out
 
     def to_dict(self) -> list[dict[str, Any]]:
