@@ -15,11 +15,19 @@ bit-identical results, 1.7x faster for the RK4 step alone.
 The rule that comes with it: a :func:`kernel` must not allocate (``np.empty`` and the like)
 or return an array; numba refuses to compile one that does. Scratch space comes from the
 caller, a driver compiled with plain ``njit`` (which allocates it once per call).
+
+The kernels also allow the two LLVM fast-math flags of :data:`FAST_MATH_FLAGS`.
 """
 
 from __future__ import annotations
 
 from numba import njit
+
+#: LLVM fast-math flags the kernels may use: fused multiply-add (``contract``) and a division
+#: by a loop-invariant divisor as a multiplication by its reciprocal (``arcp``). Both change
+#: results by rounding only; neither assumes away NaN or infinity (a diverging run is still
+#: detected) nor reorders sums (``reassoc``), so a batch still equals its single runs bit for bit.
+FAST_MATH_FLAGS = {"contract", "arcp"}
 
 
 def kernel(func=None, *, inline: str = "never"):
@@ -36,5 +44,5 @@ def kernel(func=None, *, inline: str = "never"):
     -------
     The numba dispatcher (or a decorator, when called with options only).
     """
-    decorate = njit(cache=True, inline=inline, _nrt=False)
+    decorate = njit(cache=True, inline=inline, _nrt=False, fastmath=set(FAST_MATH_FLAGS))
     return decorate if func is None else decorate(func)
