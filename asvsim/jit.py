@@ -16,7 +16,10 @@ The rule that comes with it: a :func:`kernel` must not allocate (``np.empty`` an
 or return an array; numba refuses to compile one that does. Scratch space comes from the
 caller, a driver compiled with plain ``njit`` (which allocates it once per call).
 
-The kernels also allow the two LLVM fast-math flags of :data:`FAST_MATH_FLAGS`.
+The kernels also allow the two LLVM fast-math flags of :data:`FAST_MATH_FLAGS`, and use
+numpy's floating-point error model (a float division by zero gives inf or nan instead of
+raising ZeroDivisionError): the check and its exception path sat in every inner loop with a
+division (the map filter's Kalman gain), for inputs the callers have already validated.
 """
 
 from __future__ import annotations
@@ -31,7 +34,8 @@ FAST_MATH_FLAGS = {"contract", "arcp"}
 
 
 def kernel(func=None, *, inline: str = "never"):
-    """Compile an allocation-free numeric kernel: ``njit(cache=True)`` without NRT.
+    """Compile an allocation-free numeric kernel: ``njit(cache=True)`` without NRT, with
+    :data:`FAST_MATH_FLAGS` and numpy's error model (see the module doc).
 
     Parameters
     ----------
@@ -44,5 +48,5 @@ def kernel(func=None, *, inline: str = "never"):
     -------
     The numba dispatcher (or a decorator, when called with options only).
     """
-    decorate = njit(cache=True, inline=inline, _nrt=False, fastmath=set(FAST_MATH_FLAGS))
+    decorate = njit(cache=True, inline=inline, _nrt=False, fastmath=set(FAST_MATH_FLAGS), error_model="numpy")
     return decorate if func is None else decorate(func)
