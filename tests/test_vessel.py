@@ -156,6 +156,38 @@ def test_rk4_converges_at_fourth_order():
     assert e1 / e2 > 8.0  # about 16 for a fourth-order scheme
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    psi=st.floats(-10.0, 10.0),
+    r=st.floats(-3.0, 3.0),
+    u=st.floats(0.0, 2.0),
+    dt=st.sampled_from([0.01, 0.05, 0.2]),
+    cmd=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+)
+def test_rk4_with_rotated_heading_equals_direct_trigonometry(psi, r, u, dt, cmd):
+    """rk4_step carries cos/sin of the heading between stages by rotation (series for small
+    increments, math.cos/sin beyond SERIES_MAX_RAD); the result is classical RK4 with
+    math.cos/sin at every stage, to rounding. Yaw rates up to 3 rad/s with dt up to 0.2 s take
+    both branches."""
+    from asvsim.vessel.model import state_derivative
+
+    x0 = state(u=u, v=0.1, r=r, cp=cmd[0], cs=cmd[1])
+    x0[L.X_PSI] = psi
+    wind, current = (2.0, -3.0), (0.1, 0.05)
+
+    def f(x):
+        return state_derivative(x, PV, cmd, current, (0.0, 0.0, 0.0), wind)
+
+    k1 = f(x0)
+    k2 = f(x0 + 0.5 * dt * k1)
+    k3 = f(x0 + 0.5 * dt * k2)
+    k4 = f(x0 + dt * k3)
+    ref = x0 + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    x = x0.copy()
+    rk4_step(x, PV, dt, cmd[0], cmd[1], *current, 0.0, 0.0, 0.0, *wind, np.empty((4, L.NX)), np.empty(L.NX))
+    np.testing.assert_allclose(x, ref, rtol=1e-12, atol=1e-12)
+
+
 def test_current_carries_the_vessel():
     """With no thrust and no relative wind a vessel at rest in the water drifts with the current."""
     # air moving with the water, so no air drag acts on the drifting craft

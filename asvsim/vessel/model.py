@@ -66,15 +66,14 @@ from asvsim.vessel.thrusters import current_A, thrust_N
 
 
 @kernel(inline="always")
-def wind_load(u_g: float, v_g: float, psi: float, wind_n: float, wind_e: float, pv) -> tuple:
-    """Wind force and moment (X, Y, N) in body axes.
+def wind_load(u_g: float, v_g: float, c: float, s: float, wind_n: float, wind_e: float, pv) -> tuple:
+    """Wind force and moment (X, Y, N) in body axes; ``c, s`` are cos and sin of the heading.
 
     The wind velocity (wind_n, wind_e) is the air motion in NED (m/s, direction it blows
     toward); (u_g, v_g) the vessel's velocity over ground in body axes. With the relative air
     speed V_rw and angle gamma = -atan2(v_rw, u_rw) (Fossen 2021, 10.1):
     tau_wind = V_rw^2 [-W_x cos gamma, W_y sin gamma, W_n sin 2 gamma].
     """
-    c, s = math.cos(psi), math.sin(psi)
     u_w = c * wind_n + s * wind_e
     v_w = -s * wind_n + c * wind_e
     u_rw, v_rw = u_g - u_w, v_g - v_w
@@ -156,8 +155,19 @@ def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n
     wind_n, wind_e : wind velocity (m/s, NED, direction it blows toward).
     out : (NX,) array receiving x_dot.
     """
-    psi, u, v, r = x[X_PSI], x[X_U], x[X_V], x[X_R]
-    c, s = math.cos(psi), math.sin(psi)
+    c, s = math.cos(x[X_PSI]), math.sin(x[X_PSI])
+    derivative_at_heading(
+        x, c, s, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n, wind_e, out
+    )
+
+
+@kernel(inline="always")
+def derivative_at_heading(
+    x, c, s, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n, wind_e, out
+):  # fmt: skip
+    """:func:`derivative` with ``c, s`` = cos, sin of the heading ``x[X_PSI]`` from the caller
+    (the integrator carries them from stage to stage, see :mod:`asvsim.vessel.integrator`)."""
+    u, v, r = x[X_U], x[X_V], x[X_R]
     out[0] = c * u - s * v + cur_n
     out[1] = s * u + c * v + cur_e
     out[2] = r
@@ -169,7 +179,7 @@ def derivative(x, pv, cmd_p, cmd_s, cur_n, cur_e, wave_x, wave_y, wave_n, wind_n
     # wind on the over-ground velocity
     u_g = u + c * cur_n + s * cur_e
     v_g = v - s * cur_n + c * cur_e
-    wx, wy, wn = wind_load(u_g, v_g, psi, wind_n, wind_e, pv)
+    wx, wy, wn = wind_load(u_g, v_g, c, s, wind_n, wind_e, pv)
     a_u, a_v, a_r = body_acceleration(u, v, r, tau_x + wx + wave_x, wy + wave_y, tau_n + wn + wave_n, pv)
     out[3] = a_u
     out[4] = a_v
