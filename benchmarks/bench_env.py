@@ -11,10 +11,12 @@ Every env step is one control period (default 0.25 s = 5 RK4 steps of 0.05 s); t
 
 Targets on 2 cores: single >= 5,000 steps/s; native vector >= 500,000 env-steps/s at
 N = 1024 and >= 50x the SyncVectorEnv figure. The machine may be shared: the script
-prints the load average beside the figures. Busy-waiting OpenMP worker threads (numba's
-default threading layer) steal the cores from the Python thread on an oversubscribed
-machine, so the script sets ``OMP_WAIT_POLICY=PASSIVE`` unless the caller set it (it
-prints the value; pass ``OMP_WAIT_POLICY=ACTIVE`` to measure the other behaviour).
+prints the load average beside the figures. It leaves the OpenMP wait policy of numba's
+default threading layer as the caller has it (what a user of the env gets): by default a
+worker thread spins briefly after a parallel kernel call (``GOMP_SPINCOUNT``), which covers
+the Python between two steps, and then sleeps. On an oversubscribed machine
+``OMP_WAIT_POLICY=PASSIVE`` (sleep at once) is the better choice; the script prints the
+policy in effect.
 
 Run: .venv/bin/python benchmarks/bench_env.py [--num-envs 1024] [--env survey|tracking|both]
 """
@@ -25,14 +27,12 @@ import argparse
 import os
 import time
 
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")  # before numba starts its thread pool
+import gymnasium as gym
+import numba
+import numpy as np
+from gymnasium.vector import SyncVectorEnv
 
-import gymnasium as gym  # noqa: E402
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from gymnasium.vector import SyncVectorEnv  # noqa: E402
-
-import asvsim.envs  # noqa: E402, F401  (registers the ids)
+import asvsim.envs  # noqa: F401  (registers the ids)
 
 ENVS = {"survey": "asvsim/SurveyPlanning-v0", "tracking": "asvsim/WaypointTracking-v0"}
 TARGET_SINGLE = 5_000.0
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     n = args.num_envs
     print(
         f"cores {os.cpu_count()}, numba threads {numba.get_num_threads()}, "
-        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY')}, "
+        f"OMP_WAIT_POLICY={os.environ.get('OMP_WAIT_POLICY', 'default')}, "
         f"NUMBA_THREADING_LAYER={os.environ.get('NUMBA_THREADING_LAYER', 'default')}, "
         f"load average {os.getloadavg()}"
     )
