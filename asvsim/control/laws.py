@@ -47,14 +47,14 @@ def control_params(cfg: Mapping, X_u: float, X_uu: float) -> np.ndarray:
     return cp
 
 
-@kernel
+@kernel(inline="always")
 def heading_pd(psi_d, psi, r, cp):
     """Yaw moment (N m) from the PD heading law."""
     n = cp[C_KP_PSI] * wrap(psi_d - psi) - cp[C_KD_PSI] * r
     return min(max(n, -cp[C_N_MAX]), cp[C_N_MAX])
 
 
-@kernel
+@kernel(inline="always")
 def speed_pi(u_d, u, cp, cs, dt):
     """Surge force (N) from the speed loop; updates the integral in ``cs`` (anti-windup clamp)."""
     e = u_d - u
@@ -63,7 +63,7 @@ def speed_pi(u_d, u, cp, cs, dt):
     return ff + cp[C_KP_U] * e + cs[K_INT]
 
 
-@kernel
+@kernel(inline="always")
 def allocate(x_force, n_moment, va, pv):
     """Thruster commands (port, starboard) in [-1, 1] for surge force and yaw moment."""
     t_min, t_max = thrust_limits_N(va, pv)

@@ -216,7 +216,7 @@ def _harmonic(t, comps, n):
     return acc
 
 
-@kernel
+@kernel(inline="always")
 def current_velocity(t, sc, current):
     """Current velocity (north, east) in m/s at time ``t`` (direction of flow)."""
     speed, direction = sc[E_CUR_SPEED], sc[E_CUR_DIR]
@@ -229,7 +229,7 @@ def current_velocity(t, sc, current):
     return speed * math.cos(direction), speed * math.sin(direction)
 
 
-@kernel
+@kernel(inline="always")
 def wind_velocity(t, sc, gusts):
     """Wind velocity (north, east) in m/s the air moves toward, at time ``t``."""
     if sc[E_WIND_SPEED] == 0.0:  # calm air: gusts are drawn only with a mean wind
