@@ -239,7 +239,7 @@ def wind_velocity(t, sc, gusts):
     return speed * math.cos(toward), speed * math.sin(toward)
 
 
-@kernel
+@kernel(inline="always")
 def wave_load(t, north, east, psi, sc, waves):
     """First-order wave load plus mean drift (X, Y, N) in body axes (see module doc)."""
     fx = 0.0

@@ -39,7 +39,7 @@ def rotate_heading(c, s, psi, d):
     return c * cd - s * sd, s * cd + c * sd
 
 
-@kernel
+@kernel(inline="always")
 def rk4_step(x, pv, dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k, tmp):
     """Advance ``x`` in place by one classical Runge-Kutta step of ``dt`` seconds.
 
