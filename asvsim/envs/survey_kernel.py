@@ -49,7 +49,7 @@ def _clip(v, lo, hi):
     return min(max(v, lo), hi)
 
 
-@kernel
+@kernel(inline="always")
 def sample_row(i, x, mean, var, truth, water, keys, ss, sp, rho_e):
     """Take one calibrated sample at vessel i's position and update its map (in place)."""
     pn, pe = x[i, X_N], x[i, X_E]
@@ -97,7 +97,7 @@ def termination_row(i, x, poly, n_poly, sp):
     return TERM_NONE
 
 
-@kernel
+@kernel(inline="always")
 def observe_row(i, x, mean, var, water, ss, sp, obs):
     """Write environment i's observation row (layout O_* then the two patches)."""
     o = obs[i]
