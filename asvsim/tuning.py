@@ -365,7 +365,8 @@ def design_for_scenario(
     U = scenario.speed_mps
     nomoto = identify_nomoto(vessel, speed_mps=U)
     max_moment = scenario.cfg["control"]["max_yaw_moment_Nm"]
-    radius = radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg)
+    saturation_radius = radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg)
+    radius = saturation_radius
     env = scenario.cfg["environment"]
     crab = crab_angle_rad(env["current_speed_mps"] * (1.0 + env["current_variation"]), U)
 
@@ -382,13 +383,10 @@ def design_for_scenario(
         # first pass: the GNSS fix noise (the estimate is no worse than the fixes it filters)
         _, _, gnss = navigation_params(scenario, scenario.seed)
         sigma = float(np.sqrt(np.mean(np.square(gnss.noise_m))))
-        radius = min(radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
+        radius = min(saturation_radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
         # second pass: the estimate's error identified on the mission flown with that design
         sigma = identify_navigation_error(scenario.with_overrides(design(radius)[0]))
-        radius = min(
-            radius_for_saturation(nomoto, max_moment, saturation_heading_error_deg),
-            radius_for_position_noise(nomoto, U, max_moment, sigma),
-        )
+        radius = min(saturation_radius, radius_for_position_noise(nomoto, U, max_moment, sigma))
     overrides, gains = design(radius)
     return overrides, nomoto, gains
 
