@@ -358,11 +358,6 @@ class SurveyCore(Core):
         std = np.where(w, np.sqrt(self.var[sel]) / sigma, -1.0)
         return {"state": state, "map": np.stack([mean, std], axis=1).astype(np.float32)}
 
-    def map_rmse_nT(self, rows: np.ndarray | None = None) -> np.ndarray:
-        """RMS error (nT) of the map mean against the truth over the water cells."""
-        sel = slice(None) if rows is None else rows
-        return np.sqrt(np.maximum(self.ss[sel, K.SS_SE], 0.0) / self.n_water)
-
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
         idx = self.all_rows if rows is None else np.asarray(rows, np.int64)
