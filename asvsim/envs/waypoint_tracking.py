@@ -42,14 +42,14 @@ TERMINATION_REASONS: dict[int, str] = {
 U_SCALE_MPS = 2.0
 V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
-#: state-row columns the info dict reads, and the names they are read under
+#: state-row columns the info dict reads as floats, and the names they are read under
 INFO_TS_KEYS = (
     "reward_progress", "reward_cross_track", "reward_heading", "reward_energy", "cross_track_m",
-    "heading_error_rad", "distance_to_target_m", "path_progress_m", "time_s", "termination",
+    "heading_error_rad", "distance_to_target_m", "path_progress_m", "time_s",
 )  # fmt: skip
 INFO_TS_COLUMNS = np.array(
     [K.TS_R_PROGRESS, K.TS_R_CT, K.TS_R_PSI, K.TS_R_ENERGY, K.TS_CT, K.TS_PSI_E, K.TS_DIST, K.TS_S,
-     K.TS_T, K.TS_TERM]
+     K.TS_T]
 )  # fmt: skip
 
 
@@ -260,12 +260,11 @@ class TrackingCore(Core):
     def infos(self, rows: np.ndarray | None = None) -> dict[str, np.ndarray]:
         sel = slice(None) if rows is None else rows
         # one gather of the per-row bookkeeping, then a fresh row of it per key
-        ts = dict(zip(INFO_TS_KEYS, self.ts.T[INFO_TS_COLUMNS][:, sel], strict=True))
         return {
-            **{k: v for k, v in ts.items() if k != "termination"},
+            **dict(zip(INFO_TS_KEYS, self.ts.T[INFO_TS_COLUMNS][:, sel], strict=True)),
             "waypoint_index": self.gs[sel, S_K].astype(np.int64),
             "energy_J": self.x[sel, X_EJ].copy(),
-            "termination": ts["termination"].astype(np.int64),
+            "termination": self.ts[sel, K.TS_TERM].astype(np.int64),
             "actions_clipped": self.clipped[sel].copy(),
             "action_clipped": self.clipped_now[sel].copy(),
         }
