@@ -57,6 +57,12 @@ def _as_points(points_m: ArrayLike) -> NDArray[np.float64]:
     return p
 
 
+def _grid_points(north_m: NDArray, east_m: NDArray, down_m: float) -> NDArray[np.float64]:
+    """(ny * nx, 3) NED points of the grid north_m x east_m at one depth, rows north-major."""
+    gn, ge = np.meshgrid(north_m, east_m, indexing="ij")
+    return np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
+
+
 def _vec3(value: ArrayLike, name: str) -> NDArray[np.float64]:
     v = np.asarray(value, float).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
@@ -101,9 +107,7 @@ class Source(ABC):
             Field (north, east, down) in nT at (north_m[i], east_m[j], down_m).
         """
         nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
-        gn, ge = np.meshgrid(nn, ee, indexing="ij")
-        pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
-        return self.field_ned(pts).reshape(len(nn), len(ee), 3)
+        return self.field_ned(_grid_points(nn, ee, down_m)).reshape(len(nn), len(ee), 3)
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
@@ -714,8 +718,7 @@ class SourceSet:
         """Summed anomaly field (ny, nx, 3) in nT on a grid at one depth (see
         :meth:`Source.field_ned_grid`)."""
         nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
-        gn, ge = np.meshgrid(nn, ee, indexing="ij")
-        pts = np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
+        pts = _grid_points(nn, ee, down_m)
         out = dipole_field(self._dip_pos, self._dip_mom, pts).reshape(len(nn), len(ee), 3)
         for s in self._others:
             out += s.field_ned_grid(nn, ee, down_m)
