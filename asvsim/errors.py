@@ -1,14 +1,19 @@
-"""Exceptions for user mistakes.
+"""Every exception and warning class of asvsim, in one module (as python-control does).
 
 Every error a user can cause (a malformed scenario, a log with missing columns, motion too
-poor for a calibration) raises a subclass of :class:`AsvsimError`. Its message is one line
-that names what is wrong and where; the CLI prints it and exits 2, never a traceback.
+poor for a calibration, an estimator used before it is fitted) raises a subclass of
+:class:`AsvsimError`, itself a :class:`ValueError`, so ``except ValueError`` catches it as a
+scikit-learn user expects. Its message is one line that names what is wrong and where; the
+CLI prints it and exits 2, never a traceback.
+
+Warnings derive from :class:`AsvsimWarning` and are issued with a ``stacklevel`` that points
+at the caller's line, not at asvsim's internals.
 """
 
 from __future__ import annotations
 
 
-class AsvsimError(Exception):
+class AsvsimError(ValueError):
     """Base class of every error caused by bad input."""
 
     exit_code = 2
@@ -19,6 +24,10 @@ class AsvsimError(Exception):
 
 class ScenarioError(AsvsimError):
     """A scenario file is malformed, has an unknown key, a wrong type or an out-of-range value."""
+
+
+class ConfigError(AsvsimError):
+    """A parameter of a model (sensor, navigation filter, world) is of the wrong shape or range."""
 
 
 class LogFormatError(AsvsimError):
@@ -35,3 +44,36 @@ class MappingError(AsvsimError):
 
 class FieldModelError(AsvsimError):
     """A reference-field request is outside what the model supports."""
+
+
+class NotFittedError(AsvsimError, AttributeError):
+    """An estimator (calibrator, gridder) was used before ``fit``.
+
+    Also an :class:`AttributeError`, as scikit-learn's ``NotFittedError`` is, so code that
+    probes ``hasattr(est, "W_")``-style attributes keeps working.
+    """
+
+
+class DesignError(AsvsimError):
+    """A requested control design cannot be realised (negative gains, bad model)."""
+
+
+class TuningError(AsvsimError):
+    """Bad tuning request (unknown objective or method, too small a budget)."""
+
+
+class SweepError(AsvsimError):
+    """A sweep cannot start or continue (bad --param syntax, unreachable scheduler, an
+    output folder holding a different sweep)."""
+
+
+class ReportError(AsvsimError):
+    """A report input folder is missing or is not an asvsim output folder."""
+
+
+class AsvsimWarning(UserWarning):
+    """Base class of asvsim's warnings."""
+
+
+class CalibrationWarning(AsvsimWarning):
+    """A calibration ran but the data limit what it can see (poor coverage, weak directions)."""

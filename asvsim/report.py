@@ -15,7 +15,7 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from asvsim.errors import AsvsimError
+from asvsim.errors import ReportError
 from asvsim.io import atomic_open
 
 RUN_FIGURES = (
@@ -50,10 +50,6 @@ ERROR_KEYS = (
     "hard_iron_error_norm_nT",
     "matrix_error",
 )
-
-
-class ReportError(AsvsimError):
-    """A report input folder is missing or is not an asvsim output folder."""
 
 
 @dataclass

@@ -40,7 +40,7 @@ from typing import Any
 import numpy as np
 import tomllib
 
-from asvsim.errors import AsvsimError, ScenarioError
+from asvsim.errors import ScenarioError, SweepError
 from asvsim.io import atomic_open, write_json
 from asvsim.mission.metrics import tracking_metrics
 from asvsim.mission.scenario import Scenario
@@ -59,11 +59,6 @@ SAVE_INTERVAL_S = 2.0  # at most one rewrite of sweep.csv per interval while run
 THREADS_PER_TASK = 1
 SUMMARY_METRICS = ("cross_track_rmse_m", "heading_rmse_deg", "energy_Wh")
 NAV_METRICS = ("nav_position_rmse_m", "nav_heading_rmse_deg")
-
-
-class SweepError(AsvsimError):
-    """A sweep cannot start or continue (bad --param syntax, unreachable scheduler, an
-    output folder holding a different sweep)."""
 
 
 def metric_names() -> tuple[str, ...]:

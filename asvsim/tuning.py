@@ -52,7 +52,7 @@ from asvsim.control.design import (
     radius_for_position_noise,
     radius_for_saturation,
 )
-from asvsim.errors import AsvsimError
+from asvsim.errors import TuningError
 from asvsim.io import atomic_open, write_json
 from asvsim.mission.navigation_loop import navigation_params, run_navigated
 from asvsim.mission.runner import uses_navigation
@@ -90,10 +90,6 @@ WEIGHTS: dict[str, float] = {"cross_track_rmse_m": 1.0, "heading_rmse_deg": 1.0,
 DEFAULT_BUDGET = 60
 DEFAULT_SEEDS = 4
 DE_POPSIZE = 6  # differential evolution: population = DE_POPSIZE x dimensions
-
-
-class TuningError(AsvsimError):
-    """Bad tuning request (unknown objective or method, too small a budget)."""
 
 
 def _mean_metric(name: str) -> Callable[[list[dict], list[dict]], float]:

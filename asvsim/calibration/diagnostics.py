@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from asvsim.errors import CalibrationWarning
+
 #: Width of one heading histogram bin, degrees.
 HEADING_BIN_DEG = 10.0
 #: A heading bin counts as seen when it holds at least this many samples ...
@@ -30,10 +32,6 @@ CONDITION_WARN = 1e6
 #: Median absolute deviation of a normal variable over its standard deviation, inverted:
 #: ``std = MAD_TO_STD * MAD``.
 MAD_TO_STD = 1.482602218505602
-
-
-class CalibrationWarning(UserWarning):
-    """A calibration ran but the data limit what it can see (poor coverage, weak directions)."""
 
 
 def warn(message: str, store: list[str]) -> None:

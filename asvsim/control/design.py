@@ -59,7 +59,7 @@ from asvsim.control.laws import (
     heading_pd,
     speed_pi,
 )
-from asvsim.errors import AsvsimError
+from asvsim.errors import DesignError
 from asvsim.guidance.laws import wrap
 from asvsim.mission.schema import SCHEMA
 from asvsim.vessel import layout as L
@@ -83,10 +83,6 @@ CRAB_LOS_WEIGHT = 0.05  # largest LOS weight of the blended law while steadily c
 NOISE_SIGMAS = 3.0  # position-noise excursion (in std) the cross-track feedback may meet unsaturated
 ANALYSIS_STEP_DEG = 10.0
 PADE_ORDER = 2
-
-
-class DesignError(AsvsimError):
-    """A requested design cannot be realised (negative gains, bad model)."""
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ from filterpy.kalman import ExtendedKalmanFilter
 from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.errors import ConfigError
 from asvsim.frames import wrap_angle
 
 AccelFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
@@ -383,9 +384,9 @@ class NavigationEKF:
         integrator: str = "heun",
     ) -> None:
         if not (np.isfinite(dt_s) and dt_s > 0.0):
-            raise ValueError(f"dt_s must be finite and > 0, got {dt_s}")
+            raise ConfigError(f"dt_s must be finite and > 0, got {dt_s}")
         if integrator not in INTEGRATORS:
-            raise ValueError(f"integrator {integrator!r} unknown; choose one of {list(INTEGRATORS)}")
+            raise ConfigError(f"integrator {integrator!r} unknown; choose one of {list(INTEGRATORS)}")
         self._accel_fn = accel_fn
         self._jac_fn = jac_fn
         self._step = INTEGRATORS[integrator]
@@ -396,7 +397,7 @@ class NavigationEKF:
         qc[IDX_PSI, IDX_PSI] = float(heading_noise_psd_rad2_per_s)
         qc[IDX_U:, IDX_U:] = np.diag(q)
         if np.any(np.diag(qc) < 0.0) or not np.all(np.isfinite(qc)):
-            raise ValueError("process-noise PSDs must be finite and >= 0")
+            raise ConfigError("process-noise PSDs must be finite and >= 0")
         self._qc_diag = np.diag(qc).copy()
         off = np.asarray(antenna_offset_m, float).reshape(3)
         self._ant_x, self._ant_y = float(off[0]), float(off[1])

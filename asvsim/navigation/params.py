@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.errors import ScenarioError
+from asvsim.errors import ConfigError, ScenarioError
 from asvsim.navigation.ekf import INTEGRATORS, AccelFn, JacFn, NavigationEKF
 from asvsim.sensors._config import as_vector, check_keys, get_array, get_choice, get_float
 from asvsim.sensors.attitude import AttitudeSensorParams
@@ -104,7 +104,7 @@ class NavigationParams:
         ):
             object.__setattr__(self, name, as_vector(getattr(self, name), size, name))
         if self.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {list(INTEGRATORS)}")
+            raise ConfigError(f"integrator must be one of {list(INTEGRATORS)}")
 
     @property
     def P0(self) -> NDArray[np.float64]:

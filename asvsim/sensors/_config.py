@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from asvsim.errors import ScenarioError
+from asvsim.errors import ConfigError, ScenarioError
 
 
 def check_keys(cfg: Mapping[str, Any], allowed: Iterable[str], section: str) -> None:
@@ -141,7 +141,7 @@ def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:
     """Convert a dataclass field to a read-only finite float vector of ``size`` (ValueError)."""
     arr = np.array(value, dtype=float).reshape(-1) if np.ndim(value) else np.full(size, value)
     if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be {size} finite numbers, got {_fmt(value)}")
+        raise ConfigError(f"{name} must be {size} finite numbers, got {_fmt(value)}")
     arr.setflags(write=False)
     return arr
 
@@ -150,6 +150,6 @@ def freeze(value: Any, shape: tuple[int, ...], name: str) -> NDArray[np.float64]
     """Convert to a read-only finite float array of ``shape`` (ValueError otherwise)."""
     arr = np.array(value, dtype=float)
     if arr.shape != tuple(shape) or not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite with shape {tuple(shape)}, got {_fmt(value)}")
+        raise ConfigError(f"{name} must be finite with shape {tuple(shape)}, got {_fmt(value)}")
     arr.setflags(write=False)
     return arr

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.errors import ConfigError
+
 
 def white_std_from_density(density_per_rtHz: ArrayLike, rate_Hz: float) -> NDArray[np.float64]:
     """Per-sample standard deviation of band-limited white noise.
@@ -60,7 +62,7 @@ def random_walk(
     """
     t = np.asarray(time_s, float).reshape(-1)
     if t.size and (not np.all(np.isfinite(t)) or t[0] < 0.0 or np.any(np.diff(t) < 0.0)):
-        raise ValueError("time_s must be finite, non-negative and non-decreasing")
+        raise ConfigError("time_s must be finite, non-negative and non-decreasing")
     dt = np.diff(t, prepend=0.0)
     steps = rng.standard_normal((t.size, dim)) * np.sqrt(dt)[:, None]
     return np.cumsum(steps, axis=0) * np.broadcast_to(np.asarray(coeff_per_rts, float), (dim,))

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.errors import ScenarioError
+from asvsim.errors import ConfigError, ScenarioError
 from asvsim.frames import wrap_angle
 from asvsim.sensors._config import as_vector, check_keys, get_array, get_float
 from asvsim.sensors._noise import random_walk
@@ -60,13 +60,13 @@ class AttitudeSensorParams:
     def __post_init__(self) -> None:
         rate = float(self.rate_Hz)
         if not (np.isfinite(rate) and rate > 0.0):
-            raise ValueError(f"rate_Hz must be finite and > 0, got {rate}")
+            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
         object.__setattr__(self, "rate_Hz", rate)
         for name in ("noise_deg", "bias_deg", "bias_drift_deg_rtHz"):
             object.__setattr__(self, name, as_vector(getattr(self, name), 3, name))
         for name in ("noise_deg", "bias_drift_deg_rtHz"):
             if np.any(getattr(self, name) < 0.0):
-                raise ValueError(f"{name} must be >= 0")
+                raise ConfigError(f"{name} must be >= 0")
 
     @property
     def noise_rad(self) -> NDArray[np.float64]:
@@ -155,11 +155,11 @@ def measure_attitude(
     """
     e = np.asarray(euler_rad, float)
     if e.ndim != 2 or e.shape[1] != 3:
-        raise ValueError(f"euler_rad must have shape (n, 3), got {e.shape}")
+        raise ConfigError(f"euler_rad must have shape (n, 3), got {e.shape}")
     n = e.shape[0]
     t = np.arange(n) / params.rate_Hz if time_s is None else np.asarray(time_s, float)
     if t.shape != (n,):
-        raise ValueError(f"time_s must have shape ({n},), got {t.shape}")
+        raise ConfigError(f"time_s must have shape ({n},), got {t.shape}")
     white = rng.standard_normal((n, 3)) * params.noise_rad
     drift = random_walk(t, np.deg2rad(params.bias_drift_deg_rtHz), 3, rng)
     out = e + params.bias_rad + drift + white

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.errors import ConfigError
 from asvsim.sensors._config import as_vector, check_keys, get_array, get_float
 
 DEFAULT_RATE_HZ = 10.0
@@ -70,15 +71,15 @@ class GNSSParams:
         object.__setattr__(self, "noise_m", as_vector(self.noise_m, 2, "noise_m"))
         object.__setattr__(self, "antenna_offset_m", as_vector(self.antenna_offset_m, 3, "antenna_offset_m"))
         if np.any(self.noise_m < 0.0):
-            raise ValueError("noise_m must be >= 0")
+            raise ConfigError("noise_m must be >= 0")
         for name in ("dropout_rate_per_s", "dropout_duration_s", "correlation_time_s"):
             value = float(getattr(self, name))
             if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+                raise ConfigError(f"{name} must be finite and >= 0, got {value}")
             object.__setattr__(self, name, value)
         rate = float(self.rate_Hz)
         if not (np.isfinite(rate) and rate > 0.0):
-            raise ValueError(f"rate_Hz must be finite and > 0, got {rate}")
+            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
         object.__setattr__(self, "rate_Hz", rate)
 
     def to_dict(self) -> dict[str, Any]:
@@ -216,9 +217,9 @@ def measure_gnss(
     n_true = np.asarray(north_m, float).reshape(-1)
     t = np.asarray(time_s, float).reshape(-1)
     if not (n_true.shape == t.shape == np.shape(east_m) == np.shape(psi_rad)):
-        raise ValueError("north_m, east_m, psi_rad and time_s must have the same shape (n,)")
+        raise ConfigError("north_m, east_m, psi_rad and time_s must have the same shape (n,)")
     if t.size and np.any(np.diff(t) < 0.0):
-        raise ValueError("time_s must be non-decreasing")
+        raise ConfigError("time_s must be non-decreasing")
     north, east = antenna_position(params.antenna_offset_m, n_true, east_m, psi_rad)
     err = _position_error(params, t, rng)
     valid = ~dropout_mask(params, t, rng)

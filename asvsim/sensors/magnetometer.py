@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.errors import ScenarioError
+from asvsim.errors import ConfigError, ScenarioError
 from asvsim.frames import euler_to_dcm, rotation_from_vector
 from asvsim.sensors._config import check_keys, freeze, get_array, get_choice, get_float
 from asvsim.sensors._noise import random_walk, white_std_from_density
@@ -127,7 +127,7 @@ class MagnetometerParams:
     def __post_init__(self) -> None:
         coeffs = np.array(self.current_coeffs_nT_per_A, dtype=float)
         if coeffs.ndim != 2 or coeffs.shape[0] != 3:
-            raise ValueError(f"current_coeffs_nT_per_A must have shape (3, K), got {coeffs.shape}")
+            raise ConfigError(f"current_coeffs_nT_per_A must have shape (3, K), got {coeffs.shape}")
         for name, shape in (
             ("soft_iron", (3, 3)),
             ("misalignment_rotvec_rad", (3,)),
@@ -139,14 +139,14 @@ class MagnetometerParams:
         for name in ("noise_density_nT_rtHz", "bias_drift_nT_rtHz", "quantisation_nT"):
             value = float(getattr(self, name))
             if not (np.isfinite(value) and value >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {value}")
+                raise ConfigError(f"{name} must be finite and >= 0, got {value}")
             object.__setattr__(self, name, value)
         rate = float(self.rate_Hz)
         if not (np.isfinite(rate) and rate > 0.0):
-            raise ValueError(f"rate_Hz must be finite and > 0, got {rate}")
+            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
         object.__setattr__(self, "rate_Hz", rate)
         if not np.all(np.linalg.eigvalsh(0.5 * (self.soft_iron + self.soft_iron.T)) > 0.0):
-            raise ValueError("soft_iron must be positive definite")
+            raise ConfigError("soft_iron must be positive definite")
 
     # ------------------------------------------------------------------ derived matrices
     @property
@@ -486,7 +486,7 @@ def measure_magnetometer(
     t = np.asarray(time_s, float).reshape(-1)
     n = B.shape[0] if B.ndim == 2 else -1
     if B.shape != (n, 3) or R.shape != (n, 3, 3) or t.shape != (n,):
-        raise ValueError(
+        raise ConfigError(
             f"expected R_nb (n,3,3), B_ned (n,3), time_s (n,); got {R.shape}, {B.shape}, {t.shape}"
         )
     body = np.einsum("nji,nj->ni", R, B)
@@ -494,11 +494,11 @@ def measure_magnetometer(
     coeffs = params.current_coeffs_nT_per_A
     if currents_A is None:
         if np.any(coeffs != 0.0):
-            raise ValueError("currents_A is None but current_coeffs_nT_per_A is non-zero")
+            raise ConfigError("currents_A is None but current_coeffs_nT_per_A is non-zero")
     else:
         i = np.asarray(currents_A, float)
         if i.shape != (n, coeffs.shape[1]):
-            raise ValueError(f"currents_A must have shape ({n}, {coeffs.shape[1]}), got {i.shape}")
+            raise ConfigError(f"currents_A must have shape ({n}, {coeffs.shape[1]}), got {i.shape}")
         m = m + i @ coeffs.T
     white = rng.standard_normal((n, 3)) * params.noise_std_nT
     drift = random_walk(t, params.bias_drift_nT_rtHz, 3, rng)
