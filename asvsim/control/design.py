@@ -52,7 +52,9 @@ import numpy as np
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
+from asvsim.config import defaults
 from asvsim.control.laws import (
+    CONTROL_KEYS,
     NK,
     allocate,
     control_params,
@@ -60,8 +62,7 @@ from asvsim.control.laws import (
     speed_pi,
 )
 from asvsim.errors import DesignError
-from asvsim.guidance.laws import wrap
-from asvsim.mission.schema import SCHEMA
+from asvsim.guidance.laws import GUIDANCE_KEYS, wrap
 from asvsim.vessel import layout as L
 from asvsim.vessel.integrator import rk4_step
 from asvsim.vessel.pack import pack_vessel
@@ -571,7 +572,7 @@ def simulate_heading_step(
     dict
         t_s, psi_deg, N_Nm (commanded yaw moment), u_mps.
     """
-    cfg = {k: key.default for k, key in SCHEMA["control"].items()}
+    cfg = defaults(CONTROL_KEYS)
     cfg.update(control_cfg or {})
     co = derive_coefficients(vessel)
     pv = pack_vessel(vessel, co)
@@ -906,6 +907,6 @@ def design_guidance(
     """
     if law not in GUIDANCE_DESIGN:
         raise DesignError(f"guidance law {law!r}: allowed {', '.join(GUIDANCE_DESIGN)}")
-    cfg = {k: key.default for k, key in SCHEMA["guidance"].items()}
+    cfg = defaults(GUIDANCE_KEYS)
     cfg.update(guidance_cfg or {})
     return GUIDANCE_DESIGN[law](gains, crab_rad, cfg)

@@ -16,10 +16,21 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from asvsim.config import Key
 from asvsim.guidance.laws import wrap
 from asvsim.jit import kernel
 from asvsim.vessel.layout import P_YT
 from asvsim.vessel.thrusters import command_for_thrust, thrust_limits_N
+
+#: The [control] keys of a scenario (type, default, unit, range, meaning).
+CONTROL_KEYS = {
+    "heading_kp": Key(float, 300.0, "heading proportional gain", "N m/rad", 0, 1e6),
+    "heading_kd": Key(float, 400.0, "heading derivative gain (on yaw rate)", "N m s/rad", 0, 1e6),
+    "speed_kp": Key(float, 100.0, "speed proportional gain", "N/(m/s)", 0, 1e6),
+    "speed_ki": Key(float, 10.0, "speed integral gain", "N/m", 0, 1e6),
+    "max_yaw_moment_Nm": Key(float, 400.0, "yaw moment saturation", "N m", 0, 1e6, lo_open=True),
+    "speed_integral_limit_N": Key(float, 40.0, "clamp of the speed integral", "N", 0, 1e6),
+}
 
 # control parameter row
 (C_KP_PSI, C_KD_PSI, C_KP_U, C_KI_U, C_N_MAX, C_I_MAX, C_FF_U, C_FF_UU) = range(8)

@@ -20,7 +20,9 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from asvsim.config import defaults
 from asvsim.control.laws import (
+    CONTROL_KEYS,
     allocate,
     control_params,
     heading_pd,
@@ -28,11 +30,11 @@ from asvsim.control.laws import (
 )
 from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import (
+    GUIDANCE_KEYS,
     GUIDANCE_LAWS,
     guidance_params,
 )
 from asvsim.jit import kernel
-from asvsim.mission.schema import SCHEMA
 from asvsim.vessel.disturbances import Environment, current_velocity, draw_tables, wave_load, wind_velocity
 from asvsim.vessel.integrator import rk4_step
 from asvsim.vessel.layout import X_E, X_N, X_PSI, X_R, X_U
@@ -98,10 +100,6 @@ def advance_period(
     return t0 + n_sub * dt
 
 
-def _schema_defaults(table: str) -> dict:
-    return {name: key.default for name, key in SCHEMA[table].items()}
-
-
 def vessel_rows(
     preset: str | VesselParams = "kriso",
     control: Mapping | None = None,
@@ -126,15 +124,15 @@ def vessel_rows(
     """
     vessel = get_preset(preset) if isinstance(preset, str) else preset
     co = derive_coefficients(vessel)
-    c = _schema_defaults("control")
-    g = _schema_defaults("guidance")
-    for name, given, defaults in (("control", control, c), ("guidance", guidance, g)):
-        bad = sorted(set(given or {}) - set(defaults))
+    c = defaults(CONTROL_KEYS)
+    g = defaults(GUIDANCE_KEYS)
+    for name, given, table in (("control", control, c), ("guidance", guidance, g)):
+        bad = sorted(set(given or {}) - set(table))
         if bad:
             raise ScenarioError(
-                f"env {name} key(s) {', '.join(bad)} unknown; allowed: {', '.join(sorted(defaults))}"
+                f"env {name} key(s) {', '.join(bad)} unknown; allowed: {', '.join(sorted(table))}"
             )
-        defaults.update(given or {})
+        table.update(given or {})
     if g["law"] not in GUIDANCE_LAWS:
         raise ScenarioError(f"env guidance law {g['law']!r} unknown; allowed: {', '.join(GUIDANCE_LAWS)}")
     cp = control_params(c, co.X_u, co.X_uu)

@@ -27,11 +27,24 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from asvsim.config import Key
 from asvsim.jit import kernel
 
 TWO_PI = 2.0 * math.pi
 
 GUIDANCE_LAWS: dict[str, int] = {"blended": 0, "los": 1, "lookahead": 2, "ilos": 3}
+
+
+#: The [guidance] keys of a scenario (type, default, unit, range, meaning).
+GUIDANCE_KEYS = {
+    "law": Key(str, "blended", "heading guidance law", choices=tuple(GUIDANCE_LAWS)),
+    "acceptance_radius_m": Key(float, 3.0, "waypoint acceptance radius", "m", 0.1, 1000),
+    "lookahead_m": Key(float, 8.0, "lookahead distance Delta (lookahead, ilos)", "m", 0.1, 1000),
+    "ilos_gain": Key(float, 0.2, "ILOS integral gain kappa", "-", 0, 10),
+    "cross_track_gain_per_m": Key(float, 0.15, "k_ct of the blended law's path term", "1/m", 0, 10),
+    "blend_heading_scale_deg": Key(float, 20.0, "sigma_psi of the blending weight", "deg", 0.1, 180),
+    "blend_distance_scale_m": Key(float, 5.0, "sigma_s of the blending weight", "m", 0.01, 10000),
+}
 
 # guidance parameter row
 (G_LAW, G_LOOKAHEAD, G_ILOS_GAIN, G_CT_GAIN, G_BLEND_PSI, G_BLEND_S, G_ACCEPT, G_SPEED) = range(8)

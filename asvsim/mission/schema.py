@@ -9,30 +9,16 @@ modules' own ``from_config``.
 from __future__ import annotations
 
 import dataclasses
-import math
-from dataclasses import dataclass
 from typing import Any
 
+from asvsim.config import Key, check_value
+from asvsim.control.laws import CONTROL_KEYS
 from asvsim.errors import ScenarioError
-from asvsim.guidance.laws import GUIDANCE_LAWS
+from asvsim.guidance.laws import GUIDANCE_KEYS
 from asvsim.vessel.params import KNOT_MPS, KRISO, PRESETS, VesselParams
 
 PATTERNS = ("file", "lawnmower", "racetrack")
 TURN_SIDES = ("right", "left")
-
-
-@dataclass(frozen=True)
-class Key:
-    """One scenario key: ``kind`` is float, int, str, bool, "points" (list of pairs) or None."""
-
-    kind: Any
-    default: Any
-    doc: str
-    unit: str = ""
-    lo: float | None = None
-    hi: float | None = None
-    choices: tuple = ()
-    lo_open: bool = False
 
 
 def _vessel_keys() -> dict[str, Key]:
@@ -134,23 +120,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "turn_points": Key(int, 6, "waypoints per racetrack half-circle", "", 2, 90),
     },
     "vessel": _vessel_keys(),
-    "guidance": {
-        "law": Key(str, "blended", "heading guidance law", choices=tuple(GUIDANCE_LAWS)),
-        "acceptance_radius_m": Key(float, 3.0, "waypoint acceptance radius", "m", 0.1, 1000),
-        "lookahead_m": Key(float, 8.0, "lookahead distance Delta (lookahead, ilos)", "m", 0.1, 1000),
-        "ilos_gain": Key(float, 0.2, "ILOS integral gain kappa", "-", 0, 10),
-        "cross_track_gain_per_m": Key(float, 0.15, "k_ct of the blended law's path term", "1/m", 0, 10),
-        "blend_heading_scale_deg": Key(float, 20.0, "sigma_psi of the blending weight", "deg", 0.1, 180),
-        "blend_distance_scale_m": Key(float, 5.0, "sigma_s of the blending weight", "m", 0.01, 10000),
-    },
-    "control": {
-        "heading_kp": Key(float, 300.0, "heading proportional gain", "N m/rad", 0, 1e6),
-        "heading_kd": Key(float, 400.0, "heading derivative gain (on yaw rate)", "N m s/rad", 0, 1e6),
-        "speed_kp": Key(float, 100.0, "speed proportional gain", "N/(m/s)", 0, 1e6),
-        "speed_ki": Key(float, 10.0, "speed integral gain", "N/m", 0, 1e6),
-        "max_yaw_moment_Nm": Key(float, 400.0, "yaw moment saturation", "N m", 0, 1e6, lo_open=True),
-        "speed_integral_limit_N": Key(float, 40.0, "clamp of the speed integral", "N", 0, 1e6),
-    },
+    "guidance": GUIDANCE_KEYS,
+    "control": CONTROL_KEYS,
     "environment": {
         "current_speed_mps": Key(float, 0.0, "mean current speed", "m/s", 0, 3),
         "current_direction_deg": Key(float, 0.0, "direction the current flows toward", "deg", -360, 360),
@@ -175,46 +146,6 @@ SCHEMA: dict[str, dict[str, Key]] = {
 }
 # tables whose keys are validated by another module's from_config
 EXTERNAL_TABLES = ("world", "sensors", "navigation")
-
-
-def _check_value(table: str, name: str, key: Key, value: Any, where: str) -> Any:
-    label = f"{where}: [{table}] {name}"
-    if key.kind is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{label} = {value!r}: expected a number ({key.unit or 'no unit'})")
-        value = float(value)
-        if not math.isfinite(value):
-            raise ScenarioError(f"{label} = {value!r}: expected a finite number")
-    elif key.kind is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{label} = {value!r}: expected an integer")
-    elif key.kind is str:
-        if not isinstance(value, str):
-            raise ScenarioError(f"{label} = {value!r}: expected a string")
-        if key.choices and value not in key.choices:
-            raise ScenarioError(f"{label} = {value!r}: allowed {', '.join(map(repr, key.choices))}")
-    elif key.kind is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{label} = {value!r}: expected true or false")
-    elif key.kind == "points":
-        ok = isinstance(value, list) and all(
-            isinstance(p, list)
-            and len(p) == 2
-            and all(isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in p)
-            for p in value
-        )
-        if not ok:
-            raise ScenarioError(f"{label}: expected a list of [north_m, east_m] pairs")
-        value = [[float(a), float(b)] for a, b in value]
-    if key.kind in (float, int):
-        lo_bad = key.lo is not None and (value <= key.lo if key.lo_open else value < key.lo)
-        hi_bad = key.hi is not None and value > key.hi
-        if lo_bad or hi_bad:
-            lo = "-inf" if key.lo is None else f"{key.lo:g}"
-            hi = "inf" if key.hi is None else f"{key.hi:g}"
-            br = "(" if key.lo_open else "["
-            raise ScenarioError(f"{label} = {value!r}: allowed range {br}{lo}, {hi}] {key.unit}".rstrip())
-    return value
 
 
 def validate(raw: dict, where: str = "scenario") -> dict[str, dict[str, Any]]:
@@ -253,7 +184,9 @@ def validate(raw: dict, where: str = "scenario") -> dict[str, dict[str, Any]]:
                 f"{where}: unknown key [{table}] {unknown[0]}; see docs/scenarios.md for the allowed keys"
             )
         out[table] = {
-            name: (_check_value(table, name, key, body[name], where) if name in body else key.default)
+            name: (
+                check_value(f"{where}: [{table}] {name}", key, body[name]) if name in body else key.default
+            )
             for name, key in keys.items()
         }
     for table in EXTERNAL_TABLES:
