@@ -77,3 +77,16 @@ class AsvsimWarning(UserWarning):
 
 class CalibrationWarning(AsvsimWarning):
     """A calibration ran but the data limit what it can see (poor coverage, weak directions)."""
+
+
+def caller_stacklevel() -> int:
+    """The ``stacklevel`` for :func:`warnings.warn` that points at the first frame outside
+    asvsim: the user's line that called into the package (call it where ``warn`` is called)."""
+    import os
+    import sys
+
+    package = os.path.dirname(os.path.abspath(__file__)) + os.sep
+    frame, level = sys._getframe(1), 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
+        frame, level = frame.f_back, level + 1
+    return level

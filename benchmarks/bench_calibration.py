@@ -22,7 +22,7 @@ from synthetic_survey import B_REF, make_survey, typical_distortion  # noqa: E40
 
 from asvsim.calibration import METHODS, CalibrationWarning  # noqa: E402
 from asvsim.frames import euler_to_dcm  # noqa: E402
-from asvsim.mission.surveylog import SurveyLog  # noqa: E402
+from asvsim.data import SurveyLog  # noqa: E402
 
 N_DEFAULT = 100_000
 REPEATS = 3

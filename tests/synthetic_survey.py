@@ -15,8 +15,8 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.ndimage import gaussian_filter
 from scipy.spatial.transform import Rotation
 
+from asvsim.data import SurveyLog
 from asvsim.geo import LocalFrame
-from asvsim.mission.surveylog import SurveyLog
 
 #: Reference field near the Jangseong lake (NED, nT): F ~ 50 000 nT, I ~ 52 deg.
 B_REF = np.array([30500.0, -4300.0, 39500.0])

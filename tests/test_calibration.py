@@ -36,10 +36,10 @@ from asvsim.calibration import (
     solve_affine,
 )
 from asvsim.calibration.diagnostics import robust_scale
-from asvsim.errors import CalibrationError, LogFormatError
+from asvsim.data import SurveyLog
+from asvsim.errors import CalibrationError, LogFormatError, NotFittedError
 from asvsim.geo import UTMProjection
 from asvsim.io import to_jsonable
-from asvsim.mission.surveylog import SurveyLog
 
 NOISE_NT = 5.0
 
@@ -578,7 +578,7 @@ def test_bad_reference_and_unusable_motion():
         make("ellipsoid").fit(sv.log, B_REF)
     with pytest.raises(LogFormatError, match="use_currents=True"):
         make("affine", use_currents=True).fit(sv.log, B_REF)
-    with pytest.raises(CalibrationError, match="not fitted"):
+    with pytest.raises(NotFittedError, match="not fitted"):
         make("affine").transform(sv.log)
 
 

@@ -11,7 +11,7 @@ from synthetic_survey import B_REF, make_survey, typical_distortion
 
 from asvsim.calibration import CALIBRATED_COLUMNS
 from asvsim.cli import main
-from asvsim.mission.surveylog import LOG_REQUIRED, read_table
+from asvsim.data import LOG_REQUIRED, read_table
 
 REF_ARG = ",".join(f"{v:g}" for v in B_REF)
 

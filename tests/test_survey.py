@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from asvsim.data import LOG_REQUIRED, SurveyLog, read_table
 from asvsim.frames import euler_to_dcm
 from asvsim.mission.runner import run_mission
 from asvsim.mission.scenario import Scenario
-from asvsim.mission.surveylog import LOG_REQUIRED, SurveyLog, read_table
 
 ROOT = Path(__file__).resolve().parents[1]
 SHORT = {"scenario.max_duration_s": 240.0}
@@ -126,8 +126,8 @@ def test_bad_world_or_sensor_keys_exit_2_and_write_nothing(tmp_path, table, need
 
 
 def test_diurnal_world_writes_a_base_station_record(tmp_path):
+    from asvsim.data import read_table
     from asvsim.mission.survey import write_survey
-    from asvsim.mission.surveylog import read_table
 
     sv = _survey({"world.diurnal": {"amplitude_nT": 25.0, "period_s": 3600.0, "seed": 1}})
     write_survey(sv, tmp_path, figures=False)

@@ -36,6 +36,7 @@ from asvsim.calibration.diagnostics import (
     observability,
 )
 from asvsim.errors import CalibrationError
+from asvsim.estimator import check_range
 
 #: Smallest |det W| accepted (a near-singular map would blow up the noise).
 MIN_ABS_DET_W = 1e-6
@@ -177,14 +178,15 @@ class AffineCalibrator(Calibrator):
         self.weak_spread_factor = weak_spread_factor
         self.ridge_factor = ridge_factor
 
+    def _validate_params(self) -> None:
+        if self.use_currents not in (None, True, False):
+            raise CalibrationError(f"use_currents must be None, True or False, got {self.use_currents!r}")
+        for name in ("weak_spread_factor", "ridge_factor"):
+            check_range(type(self).__name__, name, getattr(self, name), 0.0, None, lo_open=True)
+
     def _solve(self, data: FitData, r: NDArray, diag: dict, weights: NDArray | None = None) -> AffineSolution:
         """Solve against the body-frame reference ``r`` (n, 3) nT with optional per-sample
         ``weights`` (see :func:`solve_affine`) and record the fit on ``self``/``diag``."""
-        if not self.weak_spread_factor > 0 or not self.ridge_factor > 0:
-            raise CalibrationError(
-                "weak_spread_factor and ridge_factor must be > 0, got "
-                f"{self.weak_spread_factor}, {self.ridge_factor}"
-            )
         sol = solve_affine(
             data.m,
             r,

@@ -1,19 +1,22 @@
-"""The shared calibration interface: :class:`Calibrator` and :class:`CalibratedLog`.
+"""The shared calibration interface: :class:`Calibrator` (a scikit-learn style estimator).
 
-Every method ends in one affine map of the raw reading (METHODS.md),
+Every method ends in one affine map of the raw reading (docs/calibration.md),
 
     m_cal = W (m_raw - c i) + k,
 
 with ``W`` (3x3, dimensionless), ``k`` (3,, nT) and ``c`` the field per ampere of each
 logged thruster current (3xK, nT/A; K = 0 for methods without current terms). The calibrated
-body vector is rotated to NED with the logged attitude, ``B_ned = R_nb m_cal``.
+body vector is rotated to NED with the logged attitude, ``B_ned = R_nb m_cal``, and
+``transform`` returns a :class:`~asvsim.data.CalibratedLog` (the log with the calibrated columns
+added). Calibrators follow the estimator protocol of :mod:`asvsim.estimator`: constructor
+arguments stored as given, validated at the start of ``fit``, learned attributes ending in
+``_``, :class:`~asvsim.errors.NotFittedError` before ``fit``.
 """
 
 from __future__ import annotations
 
-import inspect
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
@@ -29,29 +32,15 @@ from asvsim.calibration.diagnostics import (
     residual_summary,
     warn,
 )
+from asvsim.data import CalibratedLog, SurveyLog
+from asvsim.data.surveylog import CURRENT_COLUMNS
 from asvsim.errors import CalibrationError, LogFormatError
+from asvsim.estimator import Estimator
 from asvsim.frames import body_to_ned, field_elements, ned_to_body
-from asvsim.mission.surveylog import SurveyLog
 
-CURRENT_COLUMNS = ("current_port_A", "current_stbd_A")
 #: Noise floor relative to the reference intensity, so exact synthetic data keep a
 #: positive (negligible) ridge.
 SIGMA_FLOOR_REL = 1e-9
-#: Columns a calibrated log adds, in this order.
-CALIBRATED_COLUMNS = (
-    "mag_cal_x_nT",
-    "mag_cal_y_nT",
-    "mag_cal_z_nT",
-    "mag_n_nT",
-    "mag_e_nT",
-    "mag_d_nT",
-    "F_nT",
-    "D_deg",
-    "I_deg",
-    "easting_m",
-    "northing_m",
-    "F_ref_nT",
-)
 
 
 def as_reference(reference_ned: ArrayLike) -> NDArray:
@@ -82,13 +71,6 @@ def log_currents(log: SurveyLog) -> NDArray | None:
     return np.column_stack([log.columns[c] for c in CURRENT_COLUMNS])
 
 
-def utm_coordinates(lat_deg: NDArray, lon_deg: NDArray) -> tuple[NDArray, NDArray]:
-    """(easting_m, northing_m) of positions in the UTM zone of the survey centre."""
-    from asvsim.geo import UTMProjection
-
-    return UTMProjection.for_points(lat_deg, lon_deg).forward(lat_deg, lon_deg)
-
-
 @dataclass(frozen=True)
 class FitData:
     """What a method sees: raw readings, attitude, reference, virtual observations.
@@ -117,74 +99,7 @@ class FitData:
     log: SurveyLog
 
 
-@dataclass(frozen=True)
-class CalibratedLog:
-    """A calibrated survey log.
-
-    Attributes
-    ----------
-    time_s : ndarray (n,)
-        Sample times, s.
-    mag_cal_nT : ndarray (n, 3)
-        Calibrated field in the body frame (FRD), nT.
-    mag_ned_nT : ndarray (n, 3)
-        Calibrated field in NED, ``R_nb @ mag_cal``, nT.
-    F_nT : ndarray (n,)
-        Total intensity, nT.
-    D_rad, I_rad : ndarray (n,)
-        Declination (from true north) and inclination (down positive), radians.
-    reference_ned_nT : ndarray (3,)
-        The reference field the calibration used, NED, nT.
-    W, k, current_coeffs_nT_per_A : ndarray
-        The affine map that produced it (3x3; (3,) nT; 3xK nT/A).
-    weak_directions_body : ndarray (j, 3)
-        Unit reading-space directions the motion did not excite (for evaluation).
-    """
-
-    time_s: NDArray
-    mag_cal_nT: NDArray
-    mag_ned_nT: NDArray
-    F_nT: NDArray
-    D_rad: NDArray
-    I_rad: NDArray
-    reference_ned_nT: NDArray
-    W: NDArray
-    k: NDArray
-    current_coeffs_nT_per_A: NDArray
-    weak_directions_body: NDArray = field(default_factory=lambda: np.zeros((0, 3)))
-
-    @property
-    def F_ref_nT(self) -> float:
-        """Intensity of the reference field, nT."""
-        return float(np.linalg.norm(self.reference_ned_nT))
-
-    def new_columns(self, lat_deg: NDArray, lon_deg: NDArray) -> dict[str, NDArray]:
-        """The columns a calibrated log adds (:data:`CALIBRATED_COLUMNS`), positions given in
-        degrees for the UTM coordinates (zone from the survey centre)."""
-        easting, northing = utm_coordinates(lat_deg, lon_deg)
-        c, b = self.mag_cal_nT, self.mag_ned_nT
-        values = (
-            c[:, 0], c[:, 1], c[:, 2], b[:, 0], b[:, 1], b[:, 2], self.F_nT,
-            np.rad2deg(self.D_rad), np.rad2deg(self.I_rad), easting, northing,
-            np.full(len(self.F_nT), self.F_ref_nT),
-        )  # fmt: skip
-        return dict(zip(CALIBRATED_COLUMNS, values, strict=True))
-
-    def to_columns(self, log: SurveyLog) -> dict[str, NDArray]:
-        """Every column of ``log`` (in order) followed by :data:`CALIBRATED_COLUMNS`.
-
-        A log column with the name of a calibrated column is replaced (dropped from its
-        place, the new value appended), so a calibrated log can be calibrated again.
-        """
-        if len(log) != len(self.F_nT):
-            raise LogFormatError(f"{log.source}: {len(log)} rows, the calibrated log has {len(self.F_nT)}")
-        new = self.new_columns(log.columns["lat_deg"], log.columns["lon_deg"])
-        out = {k: v for k, v in log.columns.items() if k not in new}
-        out.update(new)
-        return out
-
-
-class Calibrator(ABC):
+class Calibrator(Estimator, ABC):
     """Base class of every calibration method (scikit-learn style).
 
     Subclasses set the class attributes below and implement ``_fit(data, diag, warns)``,
@@ -214,16 +129,6 @@ class Calibrator(ABC):
     warn_heading_coverage_deg: ClassVar[float] = 270.0
     min_tilt_std_deg: ClassVar[float] = 0.0
     uses_currents: ClassVar[bool] = False
-
-    # -- scikit-learn habits -------------------------------------------------------------
-    def get_params(self) -> dict[str, Any]:
-        """Constructor parameters and their current values."""
-        sig = inspect.signature(type(self).__init__)
-        return {p: getattr(self, p) for p in sig.parameters if p != "self"}
-
-    def __repr__(self) -> str:
-        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
-        return f"{type(self).__name__}({args})"
 
     # -- fitting ---------------------------------------------------------------------------
     def _wants_currents(self) -> bool:
@@ -284,6 +189,7 @@ class Calibrator(ABC):
         LogFormatError
             Bad input log (NaNs, missing columns).
         """
+        self._validate_params()
         data = self._prepare(log, reference_ned)
         motion = motion_summary(log.euler_rad)
         self._check_motion(log, motion)
@@ -353,9 +259,8 @@ class Calibrator(ABC):
         self.diagnostics_ = diag
 
     # -- applying ---------------------------------------------------------------------------
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "W_"):
-            raise CalibrationError(f"{type(self).__name__} is not fitted: call fit(log, reference) first")
+    def _fitted_attribute(self) -> str:
+        return "W_"
 
     def _apply(self, m: NDArray, currents: NDArray | None) -> NDArray:
         x = m if currents is None else m - currents @ self.current_coeffs_.T
@@ -386,10 +291,9 @@ class Calibrator(ABC):
         m_cal = self._apply(log.mag_body_nT, currents)
         ned = body_to_ned(log.R_nb, m_cal)
         el = field_elements(ned)
-        return CalibratedLog(
-            log.time_s.copy(), m_cal, ned, el["F"], el["D"], el["I"], self.reference_ned_.copy(),
-            self.W_.copy(), self.k_.copy(), self.current_coeffs_.copy(),
-            self.weak_directions_body_.copy(),
+        return CalibratedLog.from_arrays(
+            log, m_cal, ned, el, self.reference_ned_.copy(), self.W_.copy(), self.k_.copy(),
+            self.current_coeffs_.copy(), self.weak_directions_body_.copy(),
         )  # fmt: skip
 
     def fit_transform(self, log: SurveyLog, reference_ned: ArrayLike) -> CalibratedLog:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from asvsim.errors import CalibrationWarning
+from asvsim.errors import CalibrationWarning, caller_stacklevel
 
 #: Width of one heading histogram bin, degrees.
 HEADING_BIN_DEG = 10.0
@@ -38,7 +38,7 @@ def warn(message: str, store: list[str]) -> None:
     """Emit a :class:`CalibrationWarning` and record its one-line message in ``store``."""
     msg = " ".join(message.split())
     store.append(msg)
-    warnings.warn(msg, CalibrationWarning, stacklevel=3)
+    warnings.warn(msg, CalibrationWarning, stacklevel=caller_stacklevel())
 
 
 def heading_coverage_deg(yaw_rad: NDArray, bin_deg: float = HEADING_BIN_DEG) -> float:

@@ -13,8 +13,8 @@ from numpy.typing import NDArray
 
 from asvsim.calibration.base import CalibratedLog
 from asvsim.calibration.geometry import fit_plane
+from asvsim.data import SurveyLog
 from asvsim.frames import body_to_ned, ned_to_body
-from asvsim.mission.surveylog import SurveyLog
 
 LEGEND_MARKER_SIZE = 20.0
 

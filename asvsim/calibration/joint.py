@@ -75,7 +75,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from asvsim.calibration.affine import AffineCalibrator
-from asvsim.calibration.base import SIGMA_FLOOR_REL, FitData, utm_coordinates
+from asvsim.calibration.base import SIGMA_FLOOR_REL, FitData
 from asvsim.calibration.diagnostics import (
     DEFAULT_RIDGE_FACTOR,
     DEFAULT_WEAK_SPREAD_FACTOR,
@@ -144,7 +144,9 @@ def _predict_mean(gridder: Any, xy: NDArray) -> NDArray:
 
 def local_xy(lat_deg: NDArray, lon_deg: NDArray) -> NDArray:
     """UTM (easting, northing) of positions relative to their mean, metres, shape (n, 2)."""
-    xy = np.column_stack(utm_coordinates(lat_deg, lon_deg))
+    from asvsim.geo import UTMProjection
+
+    xy = np.column_stack(UTMProjection.for_points(lat_deg, lon_deg).forward(lat_deg, lon_deg))
     return xy - xy.mean(axis=0)
 
 
@@ -204,14 +206,8 @@ class JointCalibrator(AffineCalibrator):
         self.max_anomalous_fraction = max_anomalous_fraction
         self.adjust_reference = adjust_reference
 
-    def _weights(self, anomaly: NDArray, sigma_nT: float) -> NDArray | None:
-        """Refit weights ``sigma^2 / (sigma^2 + kappa a^2)`` (None when kappa is 0)."""
-        kappa = float(self.anomaly_weight_factor)
-        if kappa == 0:
-            return None
-        return sigma_nT**2 / (sigma_nT**2 + kappa * anomaly**2)
-
-    def _fit(self, data: FitData, diag: dict, warns: list[str]) -> Observability:
+    def _validate_params(self) -> None:
+        super()._validate_params()
         if not (
             self.tol > 0
             and int(self.max_iter) >= 1
@@ -225,6 +221,21 @@ class JointCalibrator(AffineCalibrator):
                 f"{self.tol}, {self.max_iter}, {self.max_map_samples}, "
                 f"{self.anomaly_weight_factor}, {self.max_anomalous_fraction}"
             )
+        if not isinstance(self.adjust_reference, bool):
+            raise CalibrationError(
+                f"joint: adjust_reference must be true or false, got {self.adjust_reference!r}"
+            )
+        if self.gridder_factory is not None and not callable(self.gridder_factory):
+            raise CalibrationError("joint: gridder_factory must be a callable returning a gridder, or None")
+
+    def _weights(self, anomaly: NDArray, sigma_nT: float) -> NDArray | None:
+        """Refit weights ``sigma^2 / (sigma^2 + kappa a^2)`` (None when kappa is 0)."""
+        kappa = float(self.anomaly_weight_factor)
+        if kappa == 0:
+            return None
+        return sigma_nT**2 / (sigma_nT**2 + kappa * anomaly**2)
+
+    def _fit(self, data: FitData, diag: dict, warns: list[str]) -> Observability:
         factory = self.gridder_factory or default_gridder_factory
         F_ref = float(np.linalg.norm(data.reference))
         xy = local_xy(data.log.columns["lat_deg"], data.log.columns["lon_deg"])

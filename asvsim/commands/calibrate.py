@@ -85,7 +85,7 @@ def model_reference(log: Any, date_text: str | None, model: str) -> tuple[np.nda
 
 def read_truth(path: str, n_rows: int) -> tuple[dict, dict | None]:
     """truth.csv columns, and truth.json's "magnetometer" dict beside it when present."""
-    from asvsim.mission.surveylog import TRUTH_COLUMNS, read_table
+    from asvsim.data import TRUTH_COLUMNS, read_table
 
     truth = read_table(path, TRUTH_COLUMNS)
     if len(truth["time_s"]) != n_rows:
@@ -105,8 +105,8 @@ def run(args: argparse.Namespace) -> int:
     from asvsim.calibration import METHODS, evaluate
     from asvsim.calibration.diagnostics import CalibrationWarning
     from asvsim.calibration.figures import FIG_DPI, build_figures
+    from asvsim.data import SurveyLog, write_table
     from asvsim.io import atomic_path, write_json
-    from asvsim.mission.surveylog import SurveyLog, write_table
 
     log = SurveyLog.read_csv(args.log)
     if args.reference_ned:

@@ -46,9 +46,9 @@ def merged_truth_grid(scenario, logs: list[Path], out: Path) -> Path:
     """The truth grid of the site over the area all tracks cover (the world is shared)."""
     import numpy as np
 
+    from asvsim.data import read_table
     from asvsim.field.world import write_truth_grid
     from asvsim.mission.survey import Survey, sensor_models, survey_grid
-    from asvsim.mission.surveylog import read_table
 
     world = sensor_models(scenario, scenario.seed)[0]
     cols = [read_table(p, ("lat_deg", "lon_deg", "depth_m")) for p in logs]

@@ -110,8 +110,8 @@ def load_samples(paths: list[str], use_heading: bool = True) -> dict:
     """
     import numpy as np
 
+    from asvsim.data import read_table
     from asvsim.errors import LogFormatError, MappingError
-    from asvsim.mission.surveylog import read_table
 
     parts = []
     for k, path in enumerate(paths):

@@ -7,6 +7,7 @@ shape (n, 2)); the baselines return a NaN std.
 
 from __future__ import annotations
 
+from asvsim.data.grids import read_grid
 from asvsim.mapping.baselines import LinearGridder, SplineGridder
 from asvsim.mapping.evaluate import cross_validate, evaluate_map
 from asvsim.mapping.georef import fdi_from_ned, georeference, grid_convergence_deg
@@ -18,7 +19,7 @@ from asvsim.mapping.grid import (
     median_line_spacing_m,
     segment_lines,
 )
-from asvsim.mapping.product import build_map, read_grid, write_map
+from asvsim.mapping.product import build_map, write_map
 
 GRIDDERS = {"gp": GPGridder, "linear": LinearGridder, "spline": SplineGridder}
 

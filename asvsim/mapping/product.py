@@ -27,9 +27,9 @@ import numpy as np
 import xarray as xr
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.data.grids import write_grid
 from asvsim.errors import MappingError
 from asvsim.geo import GRID_DIMS, UTMProjection, cf_crs_variable, cf_grid_coords
-from asvsim.io import write_netcdf
 from asvsim.mapping.effects import heading_effects
 from asvsim.mapping.grid import (
     auto_resolution_m,
@@ -276,45 +276,4 @@ def build_map(
 
 def write_map(ds: xr.Dataset, path: str | os.PathLike) -> None:
     """Write a map dataset as netCDF3 (scipy engine), atomically."""
-    write_netcdf(ds, path)
-
-
-_X_NAMES = ("easting_m", "easting", "x", "x_m", "E", "e")
-_Y_NAMES = ("northing_m", "northing", "y", "y_m", "N", "n")
-
-
-def read_grid(path: str | os.PathLike) -> xr.Dataset:
-    """Open a grid (truth or map) with coordinates renamed to easting_m / northing_m.
-
-    Coordinates are found by name (easting_m, easting, x, ...) or by the CF standard names
-    projection_x_coordinate / projection_y_coordinate.
-
-    Raises
-    ------
-    MappingError
-        Missing file, unreadable file or no recognisable easting/northing coordinates.
-    """
-    if not os.path.isfile(path):
-        raise MappingError(f"{path}: no such grid file")
-    try:
-        ds = xr.open_dataset(path, engine="scipy").load()
-    except Exception:  # noqa: BLE001 - fall back to whatever backend xarray has
-        try:
-            ds = xr.open_dataset(path).load()
-        except Exception as exc:  # noqa: BLE001
-            raise MappingError(f"{path}: cannot read as netCDF ({type(exc).__name__})") from None
-    ds.close()
-    ren = {}
-    for target, names, std in (
-        ("easting_m", _X_NAMES, "projection_x_coordinate"),
-        ("northing_m", _Y_NAMES, "projection_y_coordinate"),
-    ):
-        found = [c for c in ds.coords if ds[c].attrs.get("standard_name") == std and ds[c].ndim == 1]
-        found += [c for c in names if c in ds.dims or c in ds.coords]
-        if not found:
-            raise MappingError(f"{path}: no {target} coordinate (looked for {', '.join(names)})")
-        if found[0] != target:
-            ren[found[0]] = target
-    if ren:
-        ds = ds.rename(ren)
-    return ds.sortby(["northing_m", "easting_m"])
+    write_grid(ds, path)

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
+from asvsim.data import read_table
 from asvsim.errors import LogFormatError, ScenarioError
 from asvsim.geo import LocalFrame
-from asvsim.mission.surveylog import read_table
 
 
 def _geojson_lonlat(doc: dict, path: Path) -> np.ndarray:

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 
+from asvsim.data import write_table
 from asvsim.frames import wrap_angle
 from asvsim.io import write_json
 from asvsim.mission.metrics import tracking_metrics, true_tracking_errors
 from asvsim.mission.scenario import Scenario
 from asvsim.mission.simulate import Track, simulate
-from asvsim.mission.surveylog import write_table
 from asvsim.vessel.attitude import roll_pitch
 
 TRACK_COLUMNS = (

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
+from asvsim.data import write_table
 from asvsim.errors import ScenarioError
 from asvsim.field import MagneticWorld
 from asvsim.field.world import write_truth_grid
 from asvsim.frames import euler_to_dcm, field_elements, wrap_angle
 from asvsim.geo import UTMProjection
 from asvsim.io import write_json
-from asvsim.mission.surveylog import write_table
 from asvsim.rng import stream
 from asvsim.sensors import (
     AttitudeSensorParams,

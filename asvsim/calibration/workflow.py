@@ -1,0 +1,123 @@
+"""``calibrate``: pick a method, find the reference field, fit — the library face of
+``asvsim calibrate``.
+
+The reference field is either given (``reference_ned``: NED components in nT, e.g. a
+simulated run's ``truth.reference_ned_nT``) or computed from a core-field model (WMM/IGRF,
+:func:`asvsim.field.reference_field`) at the log's mean position and the survey date.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import os
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from asvsim.calibration.base import Calibrator, as_reference
+from asvsim.data import SurveyLog
+from asvsim.errors import CalibrationError, FieldModelError
+
+#: Core-field model used when ``calibrate`` is given a date but no model.
+DEFAULT_MODEL = "WMM2025"
+
+
+def as_log(log: SurveyLog | str | os.PathLike) -> SurveyLog:
+    """A :class:`~asvsim.data.SurveyLog` from a log or the path of a survey-log CSV."""
+    if isinstance(log, SurveyLog):
+        return log
+    if isinstance(log, (str, os.PathLike)):
+        return SurveyLog.read_csv(log)
+    raise CalibrationError(f"expected a SurveyLog or the path of a survey-log CSV, got {type(log).__name__}")
+
+
+def model_reference(
+    log: SurveyLog, date: _dt.date | str | None, model: str = DEFAULT_MODEL
+) -> tuple[NDArray, dict[str, Any]]:
+    """Reference field of ``model`` at the log's mean position on ``date``.
+
+    The height is minus the mean ``depth_m`` when the log has that column (finite
+    throughout), else 0 (sea level).
+
+    Returns
+    -------
+    (ndarray (3,), dict)
+        The field (NED, nT) and a record of how it was obtained (``source``, ``date``,
+        ``lat_deg``, ``lon_deg``, ``alt_m``) for calibration.json.
+
+    Raises
+    ------
+    FieldModelError
+        No date, a malformed date, or a date/position the model does not cover.
+    """
+    from asvsim.field import reference_field
+
+    if date is None or date == "":
+        raise FieldModelError("give the survey date (YYYY-MM-DD) for the reference model, or reference_ned")
+    if isinstance(date, str):
+        try:
+            date = _dt.date.fromisoformat(date)
+        except ValueError:
+            raise FieldModelError(f"date {date!r} is not a date YYYY-MM-DD") from None
+    c = log.columns
+    lat, lon = float(np.mean(c["lat_deg"])), float(np.mean(c["lon_deg"]))
+    alt = -float(np.mean(c["depth_m"])) if "depth_m" in c and np.all(np.isfinite(c["depth_m"])) else 0.0
+    ref = np.asarray(reference_field(lat, lon, alt, date, model), float).reshape(3)
+    day = date.date() if isinstance(date, _dt.datetime) else date
+    return ref, {"source": model, "date": day.isoformat(), "lat_deg": lat, "lon_deg": lon, "alt_m": alt}
+
+
+def calibrate(
+    log: SurveyLog | str | os.PathLike,
+    method: str = "affine",
+    reference_ned: ArrayLike | None = None,
+    date: _dt.date | str | None = None,
+    model: str = DEFAULT_MODEL,
+    **params: Any,
+) -> Calibrator:
+    """Fit a magnetometer calibration to a survey log.
+
+    Parameters
+    ----------
+    log : SurveyLog or path
+        The raw survey log (simulated or real), or the path of its CSV.
+    method : str
+        A key of :data:`asvsim.calibration.METHODS` (``"2d"``, ``"3d"``, ``"affine"``,
+        ``"ellipsoid"``, ``"joint"``); docs/calibration.md compares them.
+    reference_ned : array_like (3,), optional
+        Reference field at the site, NED (north, east, down) in nT. When omitted it is
+        computed from ``model`` on ``date`` at the log's mean position.
+    date : datetime.date or str (YYYY-MM-DD), optional
+        Survey date for the reference model (required without ``reference_ned``).
+    model : str
+        Reference model (see :data:`asvsim.field.MODELS`).
+    **params
+        Constructor parameters of the method (e.g. ``use_currents=False``).
+
+    Returns
+    -------
+    Calibrator
+        The fitted calibrator; ``transform(log)`` gives the :class:`~asvsim.data.CalibratedLog`,
+        ``to_dict()`` the parameters and diagnostics, and ``reference_info_`` records where the
+        reference came from.
+
+    Examples
+    --------
+    >>> r = asvsim.simulate("scenarios/calm_lawnmower.toml")              # doctest: +SKIP
+    >>> cal = asvsim.calibrate(r.log, reference_ned=r.truth.reference_ned_nT)  # doctest: +SKIP
+    >>> out = cal.transform(r.log)                                          # doctest: +SKIP
+    """
+    from asvsim.calibration import METHODS
+
+    if method not in METHODS:
+        raise CalibrationError(f"unknown calibration method {method!r}; allowed: {', '.join(METHODS)}")
+    estimator = METHODS[method](**params)
+    log = as_log(log)
+    if reference_ned is not None:
+        ref, info = as_reference(reference_ned), {"source": "reference_ned"}
+    else:
+        ref, info = model_reference(log, date, model)
+    estimator.fit(log, ref)
+    estimator.reference_info_ = {**info, "ned_nT": ref.tolist(), "F_nT": float(np.linalg.norm(ref))}
+    return estimator
