@@ -22,7 +22,7 @@ def _survey(overrides=None):
     s = Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
         {**SHORT, **(overrides or {})}
     )
-    return run_mission(s).extras["survey"]
+    return run_mission(s)
 
 
 def test_ideal_sensors_read_the_rotated_true_field():
@@ -41,7 +41,7 @@ def test_ideal_sensors_read_the_rotated_true_field():
 
 def test_known_inverse_distortion_returns_the_truth_within_noise():
     sv = _survey({"sensors.attitude": {"noise_deg": [0.0, 0.0, 0.0], "bias_deg": [0.0, 0.0, 0.0]}})
-    ct = sv.truth_params["calibration_truth"]
+    ct = sv.truth.params["calibration_truth"]
     W, k, g = np.asarray(ct["W"]), np.asarray(ct["k_nT"]), np.asarray(ct["current_terms_nT_per_A"])
     log, truth = sv.log, sv.truth
     raw = np.column_stack([log["mag_x_nT"], log["mag_y_nT"], log["mag_z_nT"]])
@@ -50,8 +50,8 @@ def test_known_inverse_distortion_returns_the_truth_within_noise():
     R = euler_to_dcm(*np.radians([log["roll_deg"], log["pitch_deg"], log["yaw_deg"]]))
     B = np.column_stack([truth["mag_n_nT"], truth["mag_e_nT"], truth["mag_d_nT"]])
     resid = np.einsum("nij,nj->ni", R, body) - B
-    noise = sv.truth_params["magnetometer"]["noise_density_nT_rtHz"] * np.sqrt(
-        sv.truth_params["magnetometer"]["rate_Hz"] / 2
+    noise = sv.truth.params["magnetometer"]["noise_density_nT_rtHz"] * np.sqrt(
+        sv.truth.params["magnetometer"]["rate_Hz"] / 2
     )
     assert np.sqrt(np.mean(resid**2)) < 1.2 * noise + 1e-9
     raw_err = np.einsum("nij,nj->ni", R, raw) - B
@@ -127,10 +127,9 @@ def test_bad_world_or_sensor_keys_exit_2_and_write_nothing(tmp_path, table, need
 
 def test_diurnal_world_writes_a_base_station_record(tmp_path):
     from asvsim.data import read_table
-    from asvsim.mission.survey import write_survey
 
     sv = _survey({"world.diurnal": {"amplitude_nT": 25.0, "period_s": 3600.0, "seed": 1}})
-    write_survey(sv, tmp_path, figures=False)
+    sv.write(tmp_path, figures=False)
     base = read_table(tmp_path / "base_station.csv", ("time_s", "F_nT"))
     assert np.allclose(base["time_s"], sv.log["time_s"], rtol=0, atol=1e-6)
     # the base station sees exactly the world's diurnal variation on top of a static field

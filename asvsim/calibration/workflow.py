@@ -121,3 +121,67 @@ def calibrate(
     estimator.fit(log, ref)
     estimator.reference_info_ = {**info, "ned_nT": ref.tolist(), "F_nT": float(np.linalg.norm(ref))}
     return estimator
+
+
+def calibration_report(calibrator: Calibrator, log_name: str | os.PathLike | None = None) -> dict[str, Any]:
+    """calibration.json: the fitted calibrator's ``to_dict()``, the reference used and the log."""
+    report = calibrator.to_dict()
+    info = dict(getattr(calibrator, "reference_info_", {"source": "reference_ned"}))
+    if info.get("source") == "reference_ned":
+        info["source"] = "--reference-ned"
+    if "ned_nT" not in info:
+        info["ned_nT"] = calibrator.reference_ned_.tolist()
+        info["F_nT"] = float(np.linalg.norm(calibrator.reference_ned_))
+    report["reference"] = info
+    report["log"] = str(log_name) if log_name is not None else None
+    return report
+
+
+def write_calibration(
+    calibrator: Calibrator,
+    log: SurveyLog,
+    out_dir: str | os.PathLike,
+    truth: Any = None,
+    log_name: str | os.PathLike | None = None,
+    figures: bool = True,
+) -> list:
+    """Apply a fitted calibrator and write what ``asvsim calibrate`` writes into ``out_dir``:
+    calibrated.csv, calibration.json, metrics.json (with a ``truth``: a
+    :class:`~asvsim.data.Truth`) and figures/*.png. Everything is computed before the first
+    file is written, and each file is written atomically.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The files written.
+    """
+    from pathlib import Path
+
+    from asvsim.calibration.evaluate import evaluate
+    from asvsim.io import atomic_path, write_json
+
+    out = calibrator.transform(log)
+    report = calibration_report(calibrator, log.source if log_name is None else log_name)
+    metrics = None
+    if truth is not None:
+        if len(truth) != len(log):
+            raise CalibrationError(f"{truth.source}: {len(truth)} rows, the log has {len(log)}")
+        metrics = evaluate(out, truth.columns, truth.params.get("magnetometer") if truth.params else None)
+    figs = {}
+    if figures:
+        from asvsim.calibration.figures import build_figures
+
+        figs = build_figures(log, out)
+    dest = Path(out_dir)
+    written = [out.to_csv(dest / "calibrated.csv"), dest / "calibration.json"]
+    write_json(dest / "calibration.json", report)
+    if metrics is not None:
+        write_json(dest / "metrics.json", metrics)
+        written.append(dest / "metrics.json")
+    from asvsim.calibration.figures import FIG_DPI
+
+    for name, fig in figs.items():
+        with atomic_path(dest / "figures" / name) as tmp:
+            fig.savefig(tmp, dpi=FIG_DPI, format="png")
+        written.append(dest / "figures" / name)
+    return written

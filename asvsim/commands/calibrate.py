@@ -1,26 +1,20 @@
 """``asvsim calibrate LOG.csv --method M --out DIR``: calibrate a survey log.
 
-Writes ``DIR/calibrated.csv`` (every log column plus the calibrated ones),
-``DIR/calibration.json`` (method, parameters, diagnostics, the reference used),
-``DIR/metrics.json`` with ``--truth`` (and truth.json beside TRUTH.csv is read for parameter
-recovery when present) and figures under ``DIR/figures/``. Everything is computed and
+A thin face on :func:`asvsim.calibrate`. Writes ``DIR/calibrated.csv`` (every log column plus
+the calibrated ones), ``DIR/calibration.json`` (method, parameters, diagnostics, the reference
+used), ``DIR/metrics.json`` with ``--truth`` (and truth.json beside TRUTH.csv is read for
+parameter recovery when present) and figures under ``DIR/figures/``. Everything is computed and
 validated before the first file is written; every file is written atomically.
 """
 
 from __future__ import annotations
 
 import argparse
-import datetime as _dt
-import json
 import sys
-import warnings
-from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from asvsim.errors import CalibrationError, FieldModelError, LogFormatError
-
+#: Reference models offered (``asvsim.field.MODELS``; literal so the CLI starts without
+#: importing the field models, a test checks they agree).
 FIELD_MODELS = ("WMM2015", "WMM2020", "WMM2025", "IGRF")
 
 
@@ -47,8 +41,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def parse_reference(text: str) -> np.ndarray:
+def parse_reference(text: str):
     """Three comma-separated finite numbers (nT) -> (3,) array."""
+    import numpy as np
+
+    from asvsim.errors import CalibrationError
+
     try:
         v = np.array([float(x) for x in text.split(",")])
     except ValueError:
@@ -58,85 +56,34 @@ def parse_reference(text: str) -> np.ndarray:
     return v
 
 
-def model_reference(log: Any, date_text: str | None, model: str) -> tuple[np.ndarray, dict]:
-    """Reference field of ``model`` at the log's mean position on ``date_text``."""
-    if not date_text:
-        raise FieldModelError("give --date YYYY-MM-DD (the survey date) or --reference-ned X,Y,Z")
-    try:
-        date = _dt.date.fromisoformat(date_text)
-    except ValueError:
-        raise FieldModelError(f"--date: {date_text!r} is not a date YYYY-MM-DD") from None
-    try:
-        from asvsim.field import reference_field
-    except ImportError as exc:
-        raise FieldModelError(f"reference-field models unavailable ({exc}); pass --reference-ned") from None
-    c = log.columns
-    lat, lon = float(np.mean(c["lat_deg"])), float(np.mean(c["lon_deg"]))
-    alt = -float(np.mean(c["depth_m"])) if "depth_m" in c and np.all(np.isfinite(c["depth_m"])) else 0.0
-    ref = np.asarray(reference_field(lat, lon, alt, date, model), float).reshape(3)
-    return ref, {
-        "source": model,
-        "date": date.isoformat(),
-        "lat_deg": lat,
-        "lon_deg": lon,
-        "alt_m": alt,
-    }
-
-
-def read_truth(path: str, n_rows: int) -> tuple[dict, dict | None]:
-    """truth.csv columns, and truth.json's "magnetometer" dict beside it when present."""
-    from asvsim.data import TRUTH_COLUMNS, read_table
-
-    truth = read_table(path, TRUTH_COLUMNS)
-    if len(truth["time_s"]) != n_rows:
-        raise LogFormatError(f"{path}: {len(truth['time_s'])} rows, the log has {n_rows}")
-    params = None
-    tj = Path(path).with_name("truth.json")
-    if tj.is_file():
-        try:
-            params = json.loads(tj.read_text()).get("magnetometer")
-        except (json.JSONDecodeError, AttributeError) as exc:
-            raise LogFormatError(f"{tj}: not a JSON object ({exc})") from None
-    return truth, params
-
-
 def run(args: argparse.Namespace) -> int:
     """Calibrate, validate everything, then write the outputs."""
-    from asvsim.calibration import METHODS, evaluate
-    from asvsim.calibration.diagnostics import CalibrationWarning
-    from asvsim.calibration.figures import FIG_DPI, build_figures
-    from asvsim.data import SurveyLog, write_table
-    from asvsim.io import atomic_path, write_json
+    import datetime as _dt
+    import warnings
+
+    from asvsim.calibration.workflow import calibrate, write_calibration
+    from asvsim.data import SurveyLog, Truth
+    from asvsim.errors import CalibrationWarning, FieldModelError, LogFormatError
 
     log = SurveyLog.read_csv(args.log)
-    if args.reference_ned:
-        ref = parse_reference(args.reference_ned)
-        ref_info: dict = {"source": "--reference-ned"}
-    else:
-        ref, ref_info = model_reference(log, args.date, args.model)
-    truth = truth_params = None
+    ref = parse_reference(args.reference_ned) if args.reference_ned else None
+    if ref is None and not args.date:
+        raise FieldModelError("give --date YYYY-MM-DD (the survey date) or --reference-ned X,Y,Z")
+    if ref is None:
+        try:
+            _dt.date.fromisoformat(args.date)
+        except ValueError:
+            raise FieldModelError(f"--date: {args.date!r} is not a date YYYY-MM-DD") from None
+    truth = None
     if args.truth:
-        truth, truth_params = read_truth(args.truth, len(log))
+        truth = Truth.read_csv(args.truth)
+        if len(truth) != len(log):
+            raise LogFormatError(f"{args.truth}: {len(truth)} rows, the log has {len(log)}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
-        cal = METHODS[args.method]().fit(log, ref)
+        cal = calibrate(log, args.method, reference_ned=ref, date=args.date, model=args.model)
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             print(f"asvsim calibrate: warning: {w.message}", file=sys.stderr)
-    out = cal.transform(log)
-    columns = out.to_columns(log)
-    report = cal.to_dict()
-    report["reference"] = {**ref_info, "ned_nT": ref.tolist(), "F_nT": float(np.linalg.norm(ref))}
-    report["log"] = str(args.log)
-    metrics = evaluate(out, truth, truth_params) if truth is not None else None
-    figures = build_figures(log, out)
-
-    dest = Path(args.out)
-    write_table(dest / "calibrated.csv", columns)
-    write_json(dest / "calibration.json", report)
-    if metrics is not None:
-        write_json(dest / "metrics.json", metrics)
-    for name, fig in figures.items():
-        with atomic_path(dest / "figures" / name) as tmp:
-            fig.savefig(tmp, dpi=FIG_DPI, format="png")
+    write_calibration(cal, log, args.out, truth, log_name=args.log)
     return 0

@@ -10,7 +10,9 @@ DIR/report/report.html and report.md.
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+import warnings
 from pathlib import Path
 
 TRACKS = tuple(f"jangseong_{i}" for i in range(1, 6))
@@ -34,89 +36,71 @@ def _step(msg: str, t0: float) -> None:
     print(f"[{time.perf_counter() - t0:6.1f} s] {msg}", flush=True)
 
 
-def _cli(args: list[str]) -> None:
-    from asvsim.cli import main as cli_main
-
-    rc = cli_main(args)
-    if rc != 0:
-        raise SystemExit(rc)
-
-
-def merged_truth_grid(scenario, logs: list[Path], out: Path) -> Path:
+def merged_truth_grid(results: list, out: Path) -> Path:
     """The truth grid of the site over the area all tracks cover (the world is shared)."""
     import numpy as np
 
-    from asvsim.data import read_table
-    from asvsim.field.world import write_truth_grid
-    from asvsim.mission.survey import Survey, sensor_models, survey_grid
+    from asvsim.data import write_grid
+    from asvsim.mission.survey import truth_grid
 
-    world = sensor_models(scenario, scenario.seed)[0]
-    cols = [read_table(p, ("lat_deg", "lon_deg", "depth_m")) for p in logs]
-    lat = np.concatenate([c["lat_deg"] for c in cols])
-    lon = np.concatenate([c["lon_deg"] for c in cols])
-    depth = float(np.median(np.concatenate([c["depth_m"] for c in cols])))
-    fake = Survey({"lat_deg": lat, "lon_deg": lon}, {}, {}, world, depth)
+    lat = np.concatenate([r.log["lat_deg"] for r in results])
+    lon = np.concatenate([r.log["lon_deg"] for r in results])
+    depth = float(np.median(np.concatenate([r.log["depth_m"] for r in results])))
     path = out / "truth_grid.nc"
-    write_truth_grid(survey_grid(fake), path)
+    write_grid(truth_grid(results[-1].world, lat, lon, depth), path)
     return path
 
 
 def run(args) -> int:
-    from asvsim.mission.runner import run_mission, write_outputs
-    from asvsim.mission.scenario import Scenario
+    import asvsim
+    from asvsim.calibration.workflow import write_calibration
+    from asvsim.errors import CalibrationWarning
+    from asvsim.mapping.workflow import make_map, write_map_product
+    from asvsim.report import write_report
 
     t0 = time.perf_counter()
     out = Path(args.out)
     scen_dir = Path(args.scenarios)
-    scenarios = [Scenario.load(scen_dir / f"{name}.toml") for name in TRACKS]  # all errors first
-    run_dirs = []
+    scenarios = [asvsim.Scenario.load(scen_dir / f"{name}.toml") for name in TRACKS]  # all errors first
+    run_dirs, results = [], []
     for s in scenarios:
         d = out / "runs" / s.name
-        res = run_mission(s)
-        write_outputs(res, d)
+        res = asvsim.simulate(s)
+        res.write(d)
         run_dirs.append(d)
+        results.append(res)
         m = res.metrics
         _step(
             f"{s.name}: {m['duration_s']:.0f} s, {m['distance_m']:.0f} m, cross-track RMSE "
             f"{m['cross_track_rmse_m']:.2f} m, {m.get('magnetometer_samples', 0)} samples",
             t0,
         )
+    calibrated = []
     for d in run_dirs:
-        ref = json_reference(d)
+        # calibrate what was written, as `asvsim calibrate` would, against the reference a
+        # survey at this site would use: the core field of the survey's date and place as the
+        # simulated world recorded it (truth.json reference_ned_nT, to the nearest 0.001 nT)
+        log = asvsim.SurveyLog.read_csv(d / "log.csv")
+        truth = asvsim.Truth.read_csv(d / "truth.csv")
+        ref = [float(f"{v:.3f}") for v in truth.reference_ned_nT]
         for method in CAL_METHODS:
-            _cli(
-                [
-                    "calibrate",
-                    str(d / "log.csv"),
-                    "--method",
-                    method,
-                    "--out",
-                    str(d / "calibration" / method),
-                    "--reference-ned",
-                    ",".join(f"{v:.3f}" for v in ref),
-                    "--truth",
-                    str(d / "truth.csv"),
-                ]
-            )
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", CalibrationWarning)
+                cal = asvsim.calibrate(log, method, reference_ned=ref)
+            for w in caught:
+                print(f"asvsim demo: warning: {d.name} {method}: {w.message}", file=sys.stderr)
+            write_calibration(cal, log, d / "calibration" / method, truth, log_name=d / "log.csv")
+            if method == MAP_INPUT_METHOD:
+                calibrated.append(d / "calibration" / method / "calibrated.csv")
         _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)}", t0)
-    truth = merged_truth_grid(scenarios[-1], [d / "log.csv" for d in run_dirs], out)
-    calibrated = [str(d / "calibration" / MAP_INPUT_METHOD / "calibrated.csv") for d in run_dirs]
+    truth = merged_truth_grid(results, out)
     map_dirs = []
     for method in MAP_METHODS:
         md = out / "map" / method
-        _cli(["map", *calibrated, "--out", str(md), "--method", method, "--truth-grid", str(truth)])
+        product = make_map([str(p) for p in calibrated], method=method, truth=str(truth))
+        write_map_product(product, md)
         map_dirs.append(md)
         _step(f"map ({method}) of the merged {MAP_INPUT_METHOD}-calibrated tracks", t0)
-    from asvsim.report import write_report
-
     paths = write_report(run_dirs, map_dirs, out / "report")
     _step(f"report: {paths[1]}", t0)
     return 0
-
-
-def json_reference(run_dir: Path) -> list[float]:
-    """The reference field (NED nT) a survey at this site would use: the core field of the
-    survey's date and place, as recorded in truth.json (WMM at the site)."""
-    import json
-
-    return list(json.loads((run_dir / "truth.json").read_text())["reference_ned_nT"])

@@ -1,6 +1,7 @@
 """``asvsim map``: grid calibrated survey CSVs into F/D/I maps with uncertainty.
 
-Reads one or more calibrated CSVs (columns lat_deg, lon_deg, F_nT, D_deg, I_deg, optional
+A thin face on :func:`asvsim.mapping.workflow.make_map` (``asvsim.grid`` in Python). Reads
+one or more calibrated CSVs (columns lat_deg, lon_deg, F_nT, D_deg, I_deg, optional
 F_ref_nT and line_id; easting_m/northing_m are recomputed from lat/lon of all files in one UTM zone),
 drops rows whose F_nT, D_deg or I_deg is not finite, and writes into DIR:
 
@@ -16,18 +17,7 @@ into place: a failing run leaves DIR as it was.
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
-import tempfile
-import time
 from pathlib import Path
-
-REQUIRED = ("lat_deg", "lon_deg")
-VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
-#: Optional heading column (degrees) for the GP's calibration heading-error model; without
-#: it the course over ground (from the positions) stands in.
-HEADING_COLUMN = "yaw_deg"
-
 
 #: Gridding methods offered (the keys of ``asvsim.mapping.GRIDDERS``; kept literal so the
 #: CLI starts without importing the mapping machinery, a test checks they agree).
@@ -89,193 +79,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def load_samples(paths: list[str], use_heading: bool = True) -> dict:
-    """Read and merge calibrated CSVs; keep rows with finite F, D and I (and F_ref_nT when
-    every file has it).
-
-    Parameters
-    ----------
-    paths : list of str
-        Calibrated CSV files.
-    use_heading : bool
-        The heading column ``yaw_deg`` is wanted (GP with the heading-error model): when
-        every file has it, it is returned and rows where it is not finite are dropped too.
-        When False it is neither read nor filtered on.
-
-    Returns
-    -------
-    dict
-        lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), yaw_deg (or None),
-        file_index, group, and n_dropped (rows dropped for non-finite values).
-    """
-    import numpy as np
-
-    from asvsim.data import read_table
-    from asvsim.errors import LogFormatError, MappingError
-
-    parts = []
-    for k, path in enumerate(paths):
-        t = read_table(path, REQUIRED)
-        missing = [c for c in VALUE_COLUMNS if c not in t]
-        if missing:
-            raise LogFormatError(f"{path}: missing column(s) {', '.join(missing)}")
-        t["file_index"] = np.full(len(t["lat_deg"]), k, float)
-        parts.append(t)
-    has_ref = all("F_ref_nT" in t for t in parts)
-    has_line = all("line_id" in t for t in parts)
-    has_yaw = use_heading and all(HEADING_COLUMN in t for t in parts)
-    cols = ["lat_deg", "lon_deg", *VALUE_COLUMNS, "file_index"]
-    cols += (["F_ref_nT"] if has_ref else []) + (["line_id"] if has_line else [])
-    cols += [HEADING_COLUMN] if has_yaw else []
-    out = {c: np.concatenate([t[c] for t in parts]) for c in cols}
-    checked = [*VALUE_COLUMNS] + (["F_ref_nT"] if has_ref else []) + ([HEADING_COLUMN] if has_yaw else [])
-    keep = np.ones(len(out["F_nT"]), bool)
-    for c in checked:
-        keep &= np.isfinite(out[c])
-    if not keep.any():
-        if has_yaw and np.isfinite(out[HEADING_COLUMN]).sum() == 0:
-            raise MappingError(
-                f"{', '.join(paths)}: every {HEADING_COLUMN} is NaN and the GP's heading-error model "
-                "needs it; pass --no-heading-model to map without that model"
-            )
-        raise MappingError(
-            f"{', '.join(paths)}: no row has finite {', '.join(checked[:-1])} and {checked[-1]}"
-        )
-    res = {c: v[keep] for c, v in out.items()}
-    res.setdefault("F_ref_nT", None)
-    res.setdefault(HEADING_COLUMN, None)
-    # segmentation groups: the file, and the given line ids when every file has them
-    group = res["file_index"].copy()
-    if has_line:
-        lid = np.nan_to_num(res.pop("line_id"), nan=-1.0)
-        _u, inv = np.unique(np.column_stack([group, lid]), axis=0, return_inverse=True)
-        group = inv.ravel().astype(float)
-    res["group"] = group
-    res["n_dropped"] = int((~keep).sum())
-    return res
-
-
 def run(args: argparse.Namespace) -> int:
-    """Build the map, its metrics and figures; write them into ``args.out``."""
-    import numpy as np
+    """Build the map, its metrics and figures (:func:`asvsim.mapping.workflow.make_map`);
+    write them into ``args.out``."""
+    from asvsim.mapping.workflow import make_map, write_map_product
 
-    from asvsim.io import write_json
-    from asvsim.mapping import (
-        build_map,
-        evaluate_map,
-        georeference,
-        read_grid,
-        segment_lines,
-        write_map,
-    )
-    from asvsim.mapping.effects import heading_effects
-    from asvsim.mapping.evaluate import cross_validate
-    from asvsim.mapping.figures import map_figure, track_map_figure
-    from asvsim.mapping.grid import course_over_ground_deg
-
-    t0 = time.perf_counter()
-    heading_model = args.method == "gp" and not args.no_heading_model
-    s = load_samples(args.csv, use_heading=heading_model)
-    truth = read_grid(args.truth_grid) if args.truth_grid else None
-    e, n, utm = georeference(s["lat_deg"], s["lon_deg"], args.utm_zone)
-    xy = np.column_stack([e, n])
-    leveling = None
-    if len(args.csv) > 1 and not args.no_level:
-        from asvsim.mapping.leveling import crossover_leveling
-
-        ref0 = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
-        track = s["file_index"].astype(int)
-        leveling = crossover_leveling(xy, s["F_nT"] - ref0, track)
-        s["F_nT"] = s["F_nT"] - leveling.offsets_nT[track]
-    seg = segment_lines(xy, group=s["group"])
-    params = {"rng": args.seed} if args.method in ("gp", "spline") else {}
-    if args.method == "gp":
-        params["kernel"] = args.kernel
-    heading, heading_source = s[HEADING_COLUMN], HEADING_COLUMN
-    if not heading_model:
-        heading, heading_source = None, None
-    elif heading is None:
-        heading = course_over_ground_deg(xy, s["file_index"])
-        heading_source = "course over ground"
-    ds, gridders = build_map(
-        e,
-        n,
-        s["F_nT"],
-        s["D_deg"],
-        s["I_deg"],
-        utm=utm,
-        F_ref_nT=s["F_ref_nT"],
-        resolution_m=args.resolution_m,
-        margin_m=args.margin_m,
-        mask_distance_m=args.mask_distance_m,
+    product = make_map(
+        args.csv,
         method=args.method,
-        gridder_params=params,
-        segments=seg,
-        group=s["file_index"],
-        heading_deg=heading,
-        return_gridders=True,
+        resolution_m=args.resolution_m,
+        level="none" if args.no_level else "files",
+        heading_model=args.method == "gp" and not args.no_heading_model,
+        kernel=args.kernel,
+        mask_distance_m=args.mask_distance_m,
+        margin_m=args.margin_m,
+        utm_zone=args.utm_zone,
+        cross_validation=not args.no_cv,
+        truth=args.truth_grid,
+        seed=args.seed,
     )
-    t_map = time.perf_counter() - t0
-    metrics: dict = {
-        "method": args.method,
-        "inputs": [str(p) for p in args.csv],
-        "n_samples": int(len(e)),
-        "n_dropped_nonfinite": s["n_dropped"],
-        "utm": {"zone": utm.zone, "north": utm.north, "epsg": utm.crs.to_epsg()},
-        "convergence_deg_centre": ds.attrs["convergence_deg"],
-        "convergence_deg_range": [
-            float(ds["grid_convergence_deg"].min()),
-            float(ds["grid_convergence_deg"].max()),
-        ],
-        "anomaly_reference": ds.attrs["anomaly_reference"],
-        "leveling": leveling.to_dict() if leveling is not None else None,
-        "heading_error_model": (
-            {"heading_source": heading_source, "per": "input file"} if heading_model else None
-        ),
-        "kernel": args.kernel if args.method == "gp" else None,
-        "grid": {
-            "resolution_m": ds.attrs["resolution_m"],
-            "n_easting": ds.sizes["easting_m"],
-            "n_northing": ds.sizes["northing_m"],
-            "mask_cells": int(ds["mask"].sum()),
-        },
-        "mask_distance_m": ds.attrs["mask_distance_m"],
-        "line_spacing_m": ds.attrs["line_spacing_m"],
-        "gridders": {k: g.to_dict() for k, g in gridders.items()},
-        "map_time_s": t_map,
-    }
-    spacing = float(ds.attrs["line_spacing_m"])
-    spacing = spacing if np.isfinite(spacing) else None
-    if not args.no_cv:
-        ref = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
-        metrics["cross_validation_F"] = cross_validate(
-            gridders["anomaly"],
-            xy,
-            s["F_nT"] - ref,
-            seg,
-            spacing,
-            np.random.default_rng(args.seed),
-            unit="nT",
-            effects=heading_effects(heading, s["file_index"]) if heading_model else None,
-        )
-    if truth is not None:
-        metrics["truth"] = evaluate_map(ds, truth, xy)
-    metrics["total_time_s"] = time.perf_counter() - t0
-
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".map-", dir=out))
-    try:
-        write_map(ds, tmp / "map.nc")
-        write_json(tmp / "map_metrics.json", metrics)
-        track_map_figure(tmp / "figures" / "track_map.png", e, n, s["F_nT"])
-        map_figure(tmp / "figures" / "map.png", ds, xy)
-        (out / "figures").mkdir(exist_ok=True)
-        for rel in ("map.nc", "map_metrics.json", "figures/track_map.png", "figures/map.png"):
-            os.replace(tmp / rel, out / rel)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    _summary(metrics, out)
+    write_map_product(product, out)
+    _summary(product.metrics, out)
     return 0
 
 

@@ -1,4 +1,5 @@
-"""``asvsim run SCENARIO --out DIR [--seed N] [--quiet]``: run one mission scenario."""
+"""``asvsim run SCENARIO --out DIR [--seed N] [--quiet]``: run one mission scenario
+(a thin face on :func:`asvsim.simulate` and ``MissionResult.write``)."""
 
 from __future__ import annotations
 
@@ -18,8 +19,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from asvsim.mission.runner import run_mission, write_outputs
-    from asvsim.mission.scenario import Scenario
+    from asvsim import Scenario, simulate
 
     scenario = Scenario.load(args.scenario)  # every input error surfaces before any output
     bar = None
@@ -34,10 +34,10 @@ def run(args) -> int:
             if bar is not None:
                 bar.update(done - bar.n)
 
-    result = run_mission(scenario, args.seed, progress)
+    result = simulate(scenario, args.seed, progress)
     if bar is not None:
         bar.close()
-    write_outputs(result, args.out)
+    result.write(args.out)
     if not args.quiet:
         m = result.metrics
         print(

@@ -1,4 +1,10 @@
-"""Map figures (matplotlib, headless: Figure + Agg canvas, no pyplot state)."""
+"""Map figures (matplotlib, headless: Figure + Agg canvas, no pyplot state).
+
+:func:`track_map` and :func:`map_panels` draw into the Axes/Figure given (a new one with
+``None``) and return it; :func:`track_map_figure` and :func:`map_figure` draw and save (what
+``asvsim map`` writes). Positions are UTM metres (easting right, northing up), shown relative
+to the grid's south-west corner.
+"""
 
 from __future__ import annotations
 
@@ -23,6 +29,22 @@ def _save(fig: Figure, path: str | os.PathLike) -> None:
         fig.savefig(tmp, format="png", dpi=DPI)
 
 
+def track_map(easting_m: ArrayLike, northing_m: ArrayLike, F_nT: ArrayLike, title: str = "", ax=None):
+    """The sparse track map: samples at their UTM positions coloured by F (nT). Returns the Axes."""
+    e, n, F = (np.asarray(a, float) for a in (easting_m, northing_m, F_nT))
+    k = max(1, int(np.ceil(e.size / MAX_TRACK_POINTS)))
+    e0, n0 = np.floor(e.min()), np.floor(n.min())
+    if ax is None:
+        ax = Figure(figsize=(6.5, 5.5)).add_subplot()
+    sc = ax.scatter(e[::k] - e0, n[::k] - n0, c=F[::k], s=2, cmap="viridis", rasterized=True)
+    ax.figure.colorbar(sc, ax=ax, label="F (nT)")
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"easting - {e0:.0f} (m)")
+    ax.set_ylabel(f"northing - {n0:.0f} (m)")
+    ax.set_title(title or "track samples coloured by F")
+    return ax
+
+
 def track_map_figure(
     path: str | os.PathLike,
     easting_m: ArrayLike,
@@ -30,30 +52,21 @@ def track_map_figure(
     F_nT: ArrayLike,
     title: str = "",
 ) -> None:
-    """The sparse track map: samples at their UTM positions coloured by F (nT)."""
-    e, n, F = (np.asarray(a, float) for a in (easting_m, northing_m, F_nT))
-    k = max(1, int(np.ceil(e.size / MAX_TRACK_POINTS)))
-    e0, n0 = np.floor(e.min()), np.floor(n.min())
-    fig = Figure(figsize=(6.5, 5.5))
-    ax = fig.add_subplot()
-    sc = ax.scatter(e[::k] - e0, n[::k] - n0, c=F[::k], s=2, cmap="viridis", rasterized=True)
-    fig.colorbar(sc, ax=ax, label="F (nT)")
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"easting - {e0:.0f} (m)")
-    ax.set_ylabel(f"northing - {n0:.0f} (m)")
-    ax.set_title(title or "track samples coloured by F")
+    """:func:`track_map`, saved as PNG at ``path``."""
+    fig = track_map(easting_m, northing_m, F_nT, title).figure
     fig.tight_layout()
     _save(fig, path)
 
 
-def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | None = None) -> None:
-    """The interpolated F map and its posterior std (cells outside the mask greyed)."""
+def map_panels(ds: xr.Dataset, track_xy: ArrayLike | None = None, fig=None):
+    """The interpolated F map and its posterior std side by side (cells outside the mask
+    greyed, the track drawn when given). Returns the Figure."""
     e = ds["easting_m"].values
     n = ds["northing_m"].values
     e0, n0 = np.floor(e.min()), np.floor(n.min())
     ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
     mask = ds["mask"].values.astype(bool)
-    fig = Figure(figsize=(12, 5.2))
+    fig = Figure(figsize=(12, 5.2)) if fig is None else fig
     panels = (("F_nT", "F (nT)", "viridis"), ("F_std_nT", "posterior std of F (nT)", "magma"))
     for k, (name, label, cmap) in enumerate(panels):
         ax = fig.add_subplot(1, 2, k + 1)
@@ -87,5 +100,11 @@ def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | No
         ax.set_xlabel(f"easting - {e0:.0f} (m)")
         ax.set_ylabel(f"northing - {n0:.0f} (m)")
         ax.set_title(f"{label}, method {ds.attrs.get('method', '?')}")
+    return fig
+
+
+def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | None = None) -> None:
+    """:func:`map_panels`, saved as PNG at ``path``."""
+    fig = map_panels(ds, track_xy)
     fig.tight_layout()
     _save(fig, path)

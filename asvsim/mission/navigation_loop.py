@@ -17,13 +17,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from asvsim.frames import wrap_angle
+from asvsim.mission.equipment import navigation_params
 from asvsim.mission.kernel import NR, RECORD_NAMES
 from asvsim.mission.simulate import Track, advance, build_batch, make_tracks
-from asvsim.mission.survey import pose_sensor_params
 from asvsim.navigation.params import NavigationParams, build_ekf
 from asvsim.rng import stream
-from asvsim.sensors import AttitudeSensorParams, GNSSParams
-from asvsim.sensors.gnss import dropout_mask
+from asvsim.sensors.gnss import antenna_position, dropout_mask
 from asvsim.vessel.layout import P_YT, X_CP, X_CS, X_E, X_N, X_PSI, X_R, X_U, X_V
 from asvsim.vessel.model import body_acceleration, body_acceleration_jacobian
 from asvsim.vessel.thrusters import thrust_N
@@ -41,16 +40,6 @@ class NavigationRecord:
     truth: np.ndarray
     params: NavigationParams
     timing_s: dict
-
-
-def navigation_params(scenario, seed: int) -> tuple[NavigationParams, AttitudeSensorParams, GNSSParams]:
-    """The EKF, FOG and GNSS parameters of a scenario (the FOG and GNSS drawn exactly as the
-    survey draws them: :func:`asvsim.mission.survey.pose_sensor_params`)."""
-    att, gnss = pose_sensor_params(scenario, seed)
-    nav = NavigationParams.from_config(
-        scenario.cfg["navigation"], gnss, att, section=f"{scenario.where}: navigation"
-    )
-    return nav, att, gnss
 
 
 def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, NavigationRecord]:
@@ -79,7 +68,6 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
     def jac(nu: np.ndarray, tau: np.ndarray) -> np.ndarray:
         return body_acceleration_jacobian(nu[0], nu[1], nu[2], pv)
 
-    ant_x, ant_y = float(gnss.antenna_offset_m[0]), float(gnss.antenna_offset_m[1])
     x = batch.x[0]
     x0 = np.array(
         [x[X_N] + gnss_err[0, 0], x[X_E] + gnss_err[0, 1], x[X_PSI] + head_err[0], x[X_U], 0.0, 0.0]
@@ -104,9 +92,8 @@ def run_navigated(scenario, seed: int, progress=None) -> tuple[Track, Navigation
         if lost[j]:
             ekf.update_attitude(psi_meas, x[X_R] + rate_err[j])
         else:
-            c, sn = math.cos(x[X_PSI]), math.sin(x[X_PSI])  # antenna = position + R(psi) offset
-            an = x[X_N] + c * ant_x - sn * ant_y + gnss_err[j, 0]
-            ae = x[X_E] + sn * ant_x + c * ant_y + gnss_err[j, 1]
+            an, ae = antenna_position(gnss.antenna_offset_m, x[X_N], x[X_E], x[X_PSI])
+            an, ae = float(an) + gnss_err[j, 0], float(ae) + gnss_err[j, 1]
             ekf.update_gnss_attitude(an, ae, psi_meas, x[X_R] + rate_err[j])
         x_est = ekf.x  # a copy
         batch.nav[0] = x_est

@@ -3,25 +3,21 @@
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 
 from asvsim.errors import ScenarioError
 from asvsim.geo import LocalFrame
 from asvsim.guidance.patterns import lawnmower, racetrack
+from asvsim.mission.equipment import navigation_params, sensor_models
 from asvsim.mission.plans import load_plan
 from asvsim.mission.schema import SCHEMA, set_dotted, validate
 from asvsim.vessel.disturbances import Environment
 from asvsim.vessel.params import KNOT_MPS, VesselParams, get_preset
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 
 @dataclass(frozen=True)
@@ -60,12 +56,8 @@ class Scenario:
         """Build the world, sensor and navigation settings once so that a bad key or value in
         [world], [sensors.*] or [navigation] stops here, before anything runs or is written."""
         if self.cfg["world"]:
-            from asvsim.mission.survey import sensor_models
-
             sensor_models(self, self.seed)
         if self.cfg["world"] or self.cfg["navigation"]:
-            from asvsim.mission.navigation_loop import navigation_params
-
             navigation_params(self, self.seed)
 
     @classmethod

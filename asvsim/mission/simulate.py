@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -61,6 +61,7 @@ class Track:
     seed : the seed used.
     completed : whether the last waypoint was reached.
     waypoints_reached : count including the start waypoint.
+    start_m : (2,) start position, local north/east metres (the first leg starts there).
     """
 
     columns: dict[str, np.ndarray]
@@ -72,7 +73,7 @@ class Track:
     seed: int
     completed: bool
     waypoints_reached: int
-    extras: dict = field(default_factory=dict)
+    start_m: np.ndarray
 
 
 @dataclass
@@ -241,12 +242,13 @@ def make_tracks(batch: Batch, rec: np.ndarray, n_rec: np.ndarray) -> list[Track]
             coeffs=batch.coeffs[i], waves=batch.waves[i][np.any(batch.waves[i] != 0, axis=1)],
             scenario=batch.scenarios[i], seed=batch.seeds[i], completed=done,
             waypoints_reached=min(k, int(batch.n_wp[i])),
-            extras={"start": batch.wp_start[i].copy()},
+            start_m=batch.wp_start[i].copy(),
         ))  # fmt: skip
     return tracks
 
 
-def simulate(scenario: Scenario, seed: int | None = None, progress=None) -> Track:
-    """Run one scenario (convenience wrapper around :func:`build_batch` / :func:`run_batch`)."""
+def simulate_track(scenario: Scenario, seed: int | None = None, progress=None) -> Track:
+    """Run one scenario's vessel on the true state (a batch of one: :func:`build_batch` and
+    :func:`run_batch`); the whole mission with sensors is :func:`asvsim.simulate`."""
     batch = build_batch([scenario], [scenario.seed if seed is None else seed])
     return run_batch(batch, progress)[0]

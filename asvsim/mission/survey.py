@@ -21,23 +21,21 @@ from pathlib import Path
 
 import numpy as np
 
-from asvsim.data import write_table
+from asvsim.data import SurveyLog, Truth, write_table
 from asvsim.errors import ScenarioError
 from asvsim.field import MagneticWorld
 from asvsim.field.world import write_truth_grid
 from asvsim.frames import euler_to_dcm, field_elements, wrap_angle
 from asvsim.geo import UTMProjection
-from asvsim.io import write_json
+from asvsim.mission.equipment import pose_sensor_params, sensor_models
 from asvsim.rng import stream
 from asvsim.sensors import (
-    AttitudeSensorParams,
-    GNSSParams,
-    MagnetometerParams,
     calibration_truth,
     measure_attitude,
     measure_gnss,
     measure_magnetometer,
 )  # fmt: skip
+from asvsim.sensors.gnss import antenna_position
 
 GRID_MARGIN_M = 20.0
 GRID_RESOLUTION_M = 2.0
@@ -46,62 +44,30 @@ MAX_GRID_CELLS = 250_000
 
 @dataclass
 class Survey:
-    """A simulated survey: the log and truth tables plus the objects that made them."""
+    """A simulated survey: the log and its truth, plus the world that made them.
 
-    log: dict[str, np.ndarray]
-    truth: dict[str, np.ndarray]
-    truth_params: dict
+    Attributes
+    ----------
+    log : SurveyLog
+        What the vehicle's sensors recorded (log.csv).
+    truth : Truth
+        The true field at the sensor for the same rows (truth.csv) and the true parameters
+        (``truth.params``: truth.json).
+    world : MagneticWorld
+        The magnetic world sampled (truth grids, base station).
+    sensor_down_m : float
+        Median depth of the sensor below the origin plane, m (the truth grid's depth).
+    """
+
+    log: SurveyLog
+    truth: Truth
     world: MagneticWorld
     sensor_down_m: float
 
-
-def _sensor_table(scenario, name: str) -> dict:
-    sensors = scenario.cfg["sensors"]
-    unknown = sorted(set(sensors) - {"magnetometer", "attitude", "gnss"})
-    if unknown:
-        raise ScenarioError(
-            f"{scenario.where}: unknown table [sensors.{unknown[0]}]; allowed: magnetometer, attitude, gnss"
-        )
-    table = sensors.get(name, {})
-    if not isinstance(table, dict):
-        raise ScenarioError(f"{scenario.where}: [sensors.{name}] must be a table")
-    return table
-
-
-def sensor_models(
-    scenario, seed: int
-) -> tuple[MagneticWorld, MagnetometerParams, AttitudeSensorParams, GNSSParams]:
-    """The world and sensor parameters of a scenario, drawn from the run's seed.
-
-    Raises
-    ------
-    ScenarioError
-        For any bad key or value in [world] or [sensors.*] (naming the file and the key).
-    """
-    where = scenario.where
-    world = MagneticWorld.from_config(
-        scenario.cfg["world"], scenario.frame, stream(seed, 0, "world"), where=f"{where}: world"
-    )
-    mag = MagnetometerParams.from_config(
-        _sensor_table(scenario, "magnetometer"),
-        stream(seed, 0, "magnetometer"),
-        section=f"{where}: sensors.magnetometer",
-    )
-    att, gnss = pose_sensor_params(scenario, seed)
-    return world, mag, att, gnss
-
-
-def pose_sensor_params(scenario, seed: int) -> tuple[AttitudeSensorParams, GNSSParams]:
-    """The attitude sensor's and the GNSS's parameters, drawn from the run's seed (the same
-    draws the navigation filter and the survey log use)."""
-    where = scenario.where
-    att = AttitudeSensorParams.from_config(
-        _sensor_table(scenario, "attitude"), stream(seed, 0, "attitude"), section=f"{where}: sensors.attitude"
-    )
-    gnss = GNSSParams.from_config(
-        _sensor_table(scenario, "gnss"), stream(seed, 0, "gnss"), section=f"{where}: sensors.gnss"
-    )
-    return att, gnss
+    @property
+    def truth_params(self) -> dict:
+        """truth.json (``truth.params``)."""
+        return self.truth.params
 
 
 def _resample(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -150,9 +116,7 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int, navigation=N
         en = np.interp(t, navigation.time_s, est[:, 0])
         ee = np.interp(t, navigation.time_s, est[:, 1])
         epsi = np.interp(t, navigation.time_s, np.unwrap(est[:, 2]))
-        lever = mag.lever_arm_m
-        gn = en + np.cos(epsi) * lever[0] - np.sin(epsi) * lever[1]
-        ge = ee + np.sin(epsi) * lever[0] + np.cos(epsi) * lever[1]
+        gn, ge = antenna_position(mag.lever_arm_m, en, ee, epsi)
         valid = np.ones_like(t, bool)
     if not np.any(valid):
         raise ScenarioError(
@@ -203,13 +167,25 @@ def build_survey(scenario, table: dict[str, np.ndarray], seed: int, navigation=N
         "reference_ned_nT": world.core_ned,
         "seed": seed,
     }
-    return Survey(log, truth, params, world, float(np.median(sensor[:, 2])))
+    return Survey(
+        SurveyLog(log, source=f"{scenario.name} (simulated)"),
+        Truth(truth, source=f"{scenario.name} (simulated)", params=params),
+        world,
+        float(np.median(sensor[:, 2])),
+    )
 
 
-def survey_grid(survey: Survey, resolution_m: float = GRID_RESOLUTION_M):
-    """The truth grid over the surveyed area (track bounding box plus a margin) at sensor depth."""
-    utm = UTMProjection.for_points(survey.log["lat_deg"], survey.log["lon_deg"])
-    e, n = utm.forward(survey.log["lat_deg"], survey.log["lon_deg"])
+def truth_grid(
+    world: MagneticWorld,
+    lat_deg: np.ndarray,
+    lon_deg: np.ndarray,
+    down_m: float,
+    resolution_m: float = GRID_RESOLUTION_M,
+):
+    """The truth grid of ``world`` over the samples' bounding box plus a margin, at depth
+    ``down_m`` (cells doubled in size until the grid has at most MAX_GRID_CELLS)."""
+    utm = UTMProjection.for_points(lat_deg, lon_deg)
+    e, n = utm.forward(lat_deg, lon_deg)
     res = resolution_m
     while True:
         ge = np.arange(np.floor((e.min() - GRID_MARGIN_M) / res) * res, e.max() + GRID_MARGIN_M + res, res)
@@ -217,16 +193,23 @@ def survey_grid(survey: Survey, resolution_m: float = GRID_RESOLUTION_M):
         if ge.size * gn.size <= MAX_GRID_CELLS:
             break
         res *= 2.0
-    return survey.world.truth_grid(ge, gn, utm, survey.sensor_down_m)
+    return world.truth_grid(ge, gn, utm, down_m)
+
+
+def survey_grid(survey: Survey, resolution_m: float = GRID_RESOLUTION_M):
+    """The truth grid over the surveyed area (track bounding box plus a margin) at sensor depth."""
+    return truth_grid(
+        survey.world, survey.log["lat_deg"], survey.log["lon_deg"], survey.sensor_down_m, resolution_m
+    )
 
 
 def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> list[Path]:
     """Write log.csv, truth.csv, truth.json, truth_grid.nc (and base_station.csv when the
     world has a diurnal variation) and the magnetometer figures."""
     out = Path(out_dir)
-    write_table(out / "log.csv", survey.log)
-    write_table(out / "truth.csv", survey.truth)
-    write_json(out / "truth.json", survey.truth_params)
+    survey.log.to_csv(out / "log.csv")
+    survey.truth.to_csv(out / "truth.csv")
+    survey.truth.to_json(out / "truth.json")
     write_truth_grid(survey_grid(survey), out / "truth_grid.nc")
     paths = [out / f for f in ("log.csv", "truth.csv", "truth.json", "truth_grid.nc")]
     if survey.world.diurnal is not None:
@@ -242,3 +225,14 @@ def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> l
             plots.raw_ned_figure(survey.log, survey.truth_params["reference_ned_nT"], out / "figures")
         )
     return paths
+
+
+__all__ = [
+    "Survey",
+    "build_survey",
+    "pose_sensor_params",
+    "sensor_models",
+    "survey_grid",
+    "truth_grid",
+    "write_survey",
+]
