@@ -44,14 +44,13 @@ from scipy.optimize import differential_evolution, minimize
 
 from asvsim.control.design import (
     SATURATION_HEADING_ERROR_DEG,
-    NomotoModel,
     crab_angle_rad,
     design_guidance,
     design_path_following,
-    identify_nomoto,
     radius_for_position_noise,
     radius_for_saturation,
 )
+from asvsim.control.identify import NomotoModel, identify_nomoto
 from asvsim.errors import TuningError
 from asvsim.io import atomic_open, write_json
 from asvsim.mission.navigation_loop import navigation_params, run_navigated
@@ -697,7 +696,8 @@ def write_tuning(result: TuningResult, out_dir: str | Path, figures: bool = True
 def tuning_figures(result: TuningResult, fig_dir: Path) -> list[Path]:
     """objective_vs_parameters.png, tracks_before_after.png and heading_design.png."""
     from asvsim import plots
-    from asvsim.control.design import analyse, analysis_figure
+    from asvsim.control.analysis import analyse
+    from asvsim.control.figures import analysis_figure
 
     plt = plots.plt
     space, hist = result.space, result.history
@@ -760,5 +760,6 @@ def tuning_figures(result: TuningResult, fig_dir: Path) -> list[Path]:
         control_cfg=sc.cfg["control"],
         control_period_s=sc.cfg["scenario"]["dt_s"],
     )
-    paths.append(analysis_figure(an, fig_dir / "heading_design.png"))
+    analysis_figure(an, fig_dir / "heading_design.png")
+    paths.append(fig_dir / "heading_design.png")
     return paths
