@@ -207,7 +207,7 @@ def _free_port() -> int:
 
 def test_unreachable_scheduler_is_a_one_line_error(short_scenario, tmp_path, capsys, monkeypatch):
     pytest.importorskip("distributed")
-    monkeypatch.setattr(sw, "SCHEDULER_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(sw.executors, "SCHEDULER_TIMEOUT_S", 2.0)
     out = tmp_path / "out"
     code = main(
         [
