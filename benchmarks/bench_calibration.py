@@ -21,8 +21,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 from synthetic_survey import B_REF, make_survey, typical_distortion  # noqa: E402
 
 from asvsim.calibration import METHODS, CalibrationWarning  # noqa: E402
-from asvsim.frames import euler_to_dcm  # noqa: E402
 from asvsim.data import SurveyLog  # noqa: E402
+from asvsim.frames import euler_to_dcm  # noqa: E402
 
 N_DEFAULT = 100_000
 REPEATS = 3

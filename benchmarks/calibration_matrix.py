@@ -68,6 +68,8 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from asvsim.mission.surveylog import SurveyLog  # noqa: E402
+
 from asvsim.calibration import METHODS, CalibrationWarning, evaluate  # noqa: E402
 from asvsim.calibration.affine import AffineCalibrator  # noqa: E402
 from asvsim.calibration.diagnostics import motion_summary  # noqa: E402
@@ -78,7 +80,6 @@ from asvsim.io import atomic_open  # noqa: E402
 from asvsim.mission.runner import run_mission  # noqa: E402
 from asvsim.mission.scenario import Scenario  # noqa: E402
 from asvsim.mission.survey import Survey, sensor_models  # noqa: E402
-from asvsim.mission.surveylog import SurveyLog  # noqa: E402
 
 SCENARIO_DIR = ROOT / "scenarios"
 RESULTS_DIR = ROOT / "benchmarks" / "results"

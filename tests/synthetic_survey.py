@@ -2,7 +2,7 @@
 
 It does not use asvsim's own rotation code: attitudes go through
 ``scipy.spatial.transform.Rotation`` (intrinsic ZYX = Rz(yaw) Ry(pitch) Rx(roll)). The
-reading is ``m = S C R^T B(p) + b + c i + noise`` (METHODS.md), the logged attitude is the
+reading is ``m = S C R^T B(p) + b + c i + noise`` (docs/sensors.md), the logged attitude is the
 true one plus white noise.
 """
 
@@ -49,7 +49,7 @@ class Distortion:
 
 
 def typical_distortion(rng: np.random.Generator, n_currents: int = 0) -> Distortion:
-    """A distortion of the size METHODS.md reports (hard iron ~2 uT, soft iron ~1 %,
+    """A distortion of the size docs/sensors.md reports (hard iron ~2 uT, soft iron ~1 %,
     misalignment ~0.03 rad roll/pitch, ~0.08 rad yaw)."""
     E = rng.normal(0.0, 0.01, (3, 3))
     S = np.eye(3) + 0.5 * (E + E.T)

@@ -7,6 +7,7 @@ import json
 import numpy as np
 import pytest
 import xarray as xr
+from asvsim.mission.surveylog import write_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pyproj import CRS
@@ -35,7 +36,6 @@ from asvsim.mapping import (
 from asvsim.mapping.evaluate import Z
 from asvsim.mapping.gp import blas_threads, thin_by_cells
 from asvsim.mapping.synthetic import lawnmower, random_bumps
-from asvsim.mission.surveylog import write_table
 
 SITE = (35.358389, 126.821583)  # jangseong lake, UTM zone 52 (central meridian 129 E)
 

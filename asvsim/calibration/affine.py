@@ -1,4 +1,4 @@
-"""Attitude-aided affine least squares (METHODS.md, method 3).
+"""Attitude-aided affine least squares (docs/calibration.md, method 3).
 
 Solve ``r_i ~ W m_i + k + G i_i`` for all samples at once, where ``r_i = R_i^T B_ref`` are
 the virtual observations, ``m_i`` the raw readings and ``i_i`` the logged thruster currents
@@ -15,7 +15,7 @@ there is mostly noise, and plain least squares would shrink ``W`` toward zero al
 ``ridge_factor * n * sigma^2`` (nT^2, i.e. ``ridge_factor`` times the noise energy along one
 direction) pulls ``W`` toward the identity and current terms toward zero; the prior then
 weighs at least 0.9 at the threshold and ~1 on pure noise. Well-excited directions are not
-penalised at all, so the fit reaches the sensor-noise floor (METHODS.md: keep any ridge
+penalised at all, so the fit reaches the sensor-noise floor (docs/calibration.md: keep any ridge
 weak and scaled to the noise, not to the signal). Reported: ``ridge_nT2``,
 ``ridge_over_signal`` (its ratio to the largest signal energy) and the number of directions
 it acted on.

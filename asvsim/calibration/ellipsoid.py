@@ -1,4 +1,4 @@
-"""Attitude-free ellipsoid fit (METHODS.md, method 4): a baseline.
+"""Attitude-free ellipsoid fit (docs/calibration.md, method 4): a baseline.
 
 The raw readings of a distorted sensor lie on an ellipsoid ``(m - b)^T M (m - b) = 1``.
 The fit (general quadric, centred and scaled coordinates, see

@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 from asvsim.calibration.base import CalibratedLog
 from asvsim.calibration.geometry import fit_plane
 from asvsim.data import SurveyLog
+from asvsim.figure import new_figure
 from asvsim.frames import body_to_ned, ned_to_body
 
 LEGEND_MARKER_SIZE = 20.0
@@ -37,9 +38,7 @@ def _stride(n: int) -> slice:
 
 
 def _figure(**kw):
-    from matplotlib.figure import Figure
-
-    return Figure(**kw)
+    return new_figure(**kw)
 
 
 SPHERE_MESH = 24  # meridians and parallels of the calibration sphere wireframe

@@ -1,4 +1,4 @@
-"""The seed's 3D calibration (METHODS.md, method 2), faithful to it including its limits.
+"""The seed's 3D calibration (docs/calibration.md, method 2), faithful to it including its limits.
 
 1. PCA of the raw readings: best-fit plane P (two largest principal axes, right-handed
    basis) and its normal; readings in PCA coordinates ``p = V^T (m - mu)``.

@@ -1,4 +1,4 @@
-"""The seed's conventional horizontal (2D) calibration (METHODS.md, method 1).
+"""The seed's conventional horizontal (2D) calibration (docs/calibration.md, method 1).
 
 1. Fit a plane to the raw readings (PCA); ``n`` its unit normal with ``n_z > 0``, ``phi``
    its angle from the body z axis, ``n_h`` the unit horizontal direction of ``n``.

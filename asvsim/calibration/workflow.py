@@ -158,7 +158,8 @@ def write_calibration(
     from pathlib import Path
 
     from asvsim.calibration.evaluate import evaluate
-    from asvsim.io import atomic_path, write_json
+    from asvsim.figure import save_figure
+    from asvsim.io import write_json
 
     out = calibrator.transform(log)
     report = calibration_report(calibrator, log.source if log_name is None else log_name)
@@ -181,7 +182,5 @@ def write_calibration(
     from asvsim.calibration.figures import FIG_DPI
 
     for name, fig in figs.items():
-        with atomic_path(dest / "figures" / name) as tmp:
-            fig.savefig(tmp, dpi=FIG_DPI, format="png")
-        written.append(dest / "figures" / name)
+        written.append(save_figure(fig, dest / "figures" / name, dpi=FIG_DPI, tight=False))
     return written

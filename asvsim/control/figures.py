@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from asvsim.io import atomic_path
+from asvsim.figure import new_figure, save_figure
 
 if TYPE_CHECKING:
     from asvsim.control.analysis import Analysis
@@ -36,9 +36,7 @@ def analysis_figure(analysis: Analysis, path: str | Path | None = None, title: s
     matplotlib.figure.Figure
     """
     if ax is None:
-        from matplotlib.figure import Figure
-
-        fig = Figure(figsize=(8, 6))
+        fig = new_figure(figsize=(8, 6))
         a1, a2 = fig.subplots(2, 1, sharex=True)
     else:
         a1, a2 = ax
@@ -62,6 +60,5 @@ def analysis_figure(analysis: Analysis, path: str | Path | None = None, title: s
     for a in (a1, a2):
         a.grid(alpha=0.3)
     if path is not None:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, dpi=FIG_DPI, format="png", bbox_inches="tight")
+        save_figure(fig, path, dpi=FIG_DPI)
     return fig

@@ -180,7 +180,7 @@ def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:
         return decimal_year(parsed)
     if isinstance(date, _dt.datetime):
         if date.tzinfo is not None:
-            date = date.astimezone(_dt.timezone.utc).replace(tzinfo=None)
+            date = date.astimezone(_dt.UTC).replace(tzinfo=None)
         start = _dt.datetime(date.year, 1, 1)
         end = _dt.datetime(date.year + 1, 1, 1)
         return date.year + (date - start).total_seconds() / (end - start).total_seconds()

@@ -3,7 +3,7 @@
 - :func:`lawnmower`: parallel lines across a polygon at a given spacing and heading, flown
   alternately (boustrophedon); ``turn_side`` chooses the side of the first turn. Because the
   turns alternate, the headings seen are the line heading, its reciprocal and the half circle
-  the turns sweep: half of the heading circle (METHODS.md; calibration reports it).
+  the turns sweep: half of the heading circle (docs/guidance.md; calibration reports it).
 - :func:`racetrack`: two straights joined by half circles, flown in one sense for a number of
   laps, so every heading is seen.
 """

@@ -12,21 +12,17 @@ import os
 
 import numpy as np
 import xarray as xr
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from numpy.typing import ArrayLike
 
-from asvsim.io import atomic_path
+from asvsim.figure import new_figure, save_figure
 
 #: Most samples drawn in a track figure (every k-th beyond).
 MAX_TRACK_POINTS = 20000
 DPI = 120
 
 
-def _save(fig: Figure, path: str | os.PathLike) -> None:
-    FigureCanvasAgg(fig)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=DPI)
+def _save(fig, path: str | os.PathLike) -> None:
+    save_figure(fig, path, dpi=DPI, tight=False)
 
 
 def track_map(easting_m: ArrayLike, northing_m: ArrayLike, F_nT: ArrayLike, title: str = "", ax=None):
@@ -35,7 +31,7 @@ def track_map(easting_m: ArrayLike, northing_m: ArrayLike, F_nT: ArrayLike, titl
     k = max(1, int(np.ceil(e.size / MAX_TRACK_POINTS)))
     e0, n0 = np.floor(e.min()), np.floor(n.min())
     if ax is None:
-        ax = Figure(figsize=(6.5, 5.5)).add_subplot()
+        ax = new_figure(figsize=(6.5, 5.5)).add_subplot()
     sc = ax.scatter(e[::k] - e0, n[::k] - n0, c=F[::k], s=2, cmap="viridis", rasterized=True)
     ax.figure.colorbar(sc, ax=ax, label="F (nT)")
     ax.set_aspect("equal")
@@ -66,7 +62,7 @@ def map_panels(ds: xr.Dataset, track_xy: ArrayLike | None = None, fig=None):
     e0, n0 = np.floor(e.min()), np.floor(n.min())
     ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
     mask = ds["mask"].values.astype(bool)
-    fig = Figure(figsize=(12, 5.2)) if fig is None else fig
+    fig = new_figure(figsize=(12, 5.2)) if fig is None else fig
     panels = (("F_nT", "F (nT)", "viridis"), ("F_std_nT", "posterior std of F (nT)", "magma"))
     for k, (name, label, cmap) in enumerate(panels):
         ax = fig.add_subplot(1, 2, k + 1)

@@ -1,6 +1,6 @@
 """Georeferencing of calibrated samples: F, D, I from NED vectors and positions to UTM.
 
-Conventions (ARCHITECTURE.md): NED field vectors in nT; D = atan2(Y, X) from **true** north,
+Conventions (docs/architecture.md): NED field vectors in nT; D = atan2(Y, X) from **true** north,
 clockwise positive; I = atan2(Z, H), positive down; F = |B|. Positions go to WGS84 / UTM
 (pyproj) in the zone of the survey centre unless the caller fixes one.
 

@@ -254,7 +254,7 @@ def build_map(
         "Conventions": "CF-1.8",
         "title": "asvsim magnetic map",
         "source": "asvsim map",
-        "history": f"{_dt.datetime.now(_dt.timezone.utc).isoformat(timespec='seconds')} asvsim map",
+        "history": f"{_dt.datetime.now(_dt.UTC).isoformat(timespec='seconds')} asvsim map",
         "method": method,
         "utm_zone": int(utm.zone),
         "utm_hemisphere": "north" if utm.north else "south",

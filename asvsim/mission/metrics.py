@@ -62,7 +62,7 @@ def true_tracking_errors(
     With navigation on an estimate, the controller's own errors are relative to where it
     believes it is; these are relative to where the vessel really is. The leg of a row runs
     from the previous waypoint (or the start point) to the target ``waypoint_index``; the
-    cross-track error is the signed distance of METHODS.md (positive to starboard).
+    cross-track error is the signed distance of docs/guidance.md (positive to starboard).
 
     Returns
     -------

@@ -233,7 +233,7 @@ def write_outputs(result: MissionResult, out_dir: str | Path, figures: bool = Tr
     written = [result.track.to_csv(out / "track.csv"), out / "metrics.json"]
     write_json(out / "metrics.json", result.metrics)
     if figures:
-        from asvsim import plots
+        from asvsim.mission import figures as plots
 
         written += plots.mission_figures(result, out / "figures")
     if result.log is not None:

@@ -218,7 +218,7 @@ def write_survey(survey: Survey, out_dir: str | Path, figures: bool = True) -> l
         write_table(out / "base_station.csv", survey.world.base_station_record(survey.log["time_s"]))
         paths.append(out / "base_station.csv")
     if figures:
-        from asvsim import plots
+        from asvsim.mission import figures as plots
 
         paths += plots.magnetometer_figures(survey.log, out / "figures")
         paths.append(

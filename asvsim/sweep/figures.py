@@ -1,4 +1,4 @@
-"""The summary figure of a sweep (matplotlib through :mod:`asvsim.plots`, imported when drawn)."""
+"""The summary figure of a sweep (matplotlib, imported when drawn: :mod:`asvsim.figure`)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from asvsim.figure import new_figure, save_figure
 from asvsim.sweep.plan import SEED_COLUMN, SweepPlan
 
 SUMMARY_FIGURE = "figures/sweep_summary.png"
@@ -14,14 +15,10 @@ SUMMARY_METRICS = ("cross_track_rmse_m", "heading_rmse_deg", "energy_Wh")
 
 def summary_figure(plan: SweepPlan, rows: list[dict[str, str]], path: Path) -> Path:
     """Mean and spread over seeds of the main metrics against each swept parameter."""
-    from asvsim import plots
-
-    plt = plots.plt
     ok = [r for r in rows if not r["error"]]
     keys = list(plan.keys) or [SEED_COLUMN]
-    fig, axes = plt.subplots(
-        len(SUMMARY_METRICS), len(keys), figsize=(4.2 * len(keys), 2.6 * len(SUMMARY_METRICS)), squeeze=False
-    )
+    fig = new_figure(figsize=(4.2 * len(keys), 2.6 * len(SUMMARY_METRICS)))
+    axes = fig.subplots(len(SUMMARY_METRICS), len(keys), squeeze=False)
     for j, key in enumerate(keys):
         values = list(dict.fromkeys(r[key] for r in rows))
         numeric = all(_is_number(v) for v in values)
@@ -57,7 +54,7 @@ def summary_figure(plan: SweepPlan, rows: list[dict[str, str]], path: Path) -> P
         "marginal over the other keys",
         fontsize=9,
     )
-    return plots.save(fig, path)
+    return save_figure(fig, path)
 
 
 def _is_number(text: str) -> bool:

@@ -69,7 +69,7 @@ def mission_metrics(track, nav_record=None) -> dict[str, Any]:
         cols["psi_d"],
         cols["waypoint_index"],
         track.waypoints,
-        track.extras["start"],
+        track.start_m,
     )
     psi_e = np.radians(np.degrees(psi_e))  # as run_mission, via track.csv's heading_error_deg
     errors = {

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import hashlib
 import itertools
+import tomllib
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import tomllib
 
 from asvsim.errors import ScenarioError, SweepError
 from asvsim.mission.scenario import Scenario
