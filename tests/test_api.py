@@ -1,0 +1,98 @@
+"""The public API at the top level: the README's notebook path runs, and the names compose."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import asvsim
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def readme_snippet() -> str:
+    text = (ROOT / "README.md").read_text()
+    section = text.split("## Python API", 1)[1]
+    return re.search(r"```python\n(.*?)```", section, re.S).group(1)
+
+
+def test_readme_snippet_runs_and_gives_a_map_with_a_crs():
+    """The README's "Python API" snippet, run as written from the project root."""
+    code = readme_snippet()
+    assert "asvsim.simulate(" in code and "asvsim.calibrate(" in code and "asvsim.grid(" in code
+    env = {**os.environ, "MPLBACKEND": "Agg"}
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, env=env)
+    assert out.returncode == 0, out.stderr[-2000:]
+    shape, units, crs = out.stdout.strip().rsplit(" ", 2)
+    assert units == "nT" and crs == "transverse_mercator"
+    ny, nx = (int(v) for v in shape.strip("()").split(","))
+    assert ny > 10 and nx > 10
+
+
+def test_import_asvsim_is_light():
+    """``import asvsim`` loads none of the heavy machinery until a name is used."""
+    heavy = ("numpy", "numba", "scipy", "xarray", "matplotlib")
+    code = f"import sys, asvsim; print(sorted(m for m in {heavy!r} if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_public_names():
+    for name in ("Scenario", "simulate", "MissionResult", "SurveyLog", "CalibratedLog", "Truth", "Table",
+                 "reference_field", "calibrate", "grid", "read_grid", "plots", "errors"):  # fmt: skip
+        assert hasattr(asvsim, name), name
+    assert set(asvsim.__all__) >= {
+        "Scenario",
+        "simulate",
+        "SurveyLog",
+        "reference_field",
+        "calibrate",
+        "grid",
+    }
+    with pytest.raises(AttributeError):
+        asvsim.no_such_name  # noqa: B018
+
+
+def test_simulate_result_is_tables_not_dicts(tmp_path):
+    s = asvsim.Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {"scenario.max_duration_s": 120.0}
+    )
+    r = asvsim.simulate(s)
+    assert isinstance(r.track, asvsim.Table) and isinstance(r.log, asvsim.SurveyLog)
+    assert isinstance(r.truth, asvsim.Truth) and not hasattr(r, "extras")
+    assert len(r.log) == len(r.truth) and np.array_equal(r.log["time_s"], r.truth["time_s"])
+    assert r.truth.reference_ned_nT.shape == (3,)
+    assert r.metrics["magnetometer_samples"] == len(r.log)
+    # the same run by path and by object, and the written log reads back as the same table
+    again = asvsim.simulate(s)
+    assert np.array_equal(again.log["mag_x_nT"], r.log["mag_x_nT"])
+    written = r.write(tmp_path / "run", figures=False)
+    assert (tmp_path / "run" / "log.csv") in written
+    back = asvsim.SurveyLog.read_csv(tmp_path / "run" / "log.csv")
+    assert list(back) == list(r.log) and np.allclose(back["mag_x_nT"], r.log["mag_x_nT"], rtol=1e-9)
+    truth_back = asvsim.Truth.read_csv(tmp_path / "run" / "truth.csv")
+    assert np.allclose(truth_back.reference_ned_nT, r.truth.reference_ned_nT)
+
+
+def test_calibrate_from_a_date_uses_the_model_at_the_log_position():
+    s = asvsim.Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {"scenario.max_duration_s": 400.0}
+    )
+    r = asvsim.simulate(s)
+    date = s.cfg["world"]["date"]
+    cal = asvsim.calibrate(r.log, "affine", date=date, model="WMM2025")
+    lat, lon = float(np.mean(r.log["lat_deg"])), float(np.mean(r.log["lon_deg"]))
+    alt = -float(np.mean(r.log["depth_m"]))
+    want = asvsim.reference_field(lat, lon, alt, date, "WMM2025")
+    assert np.allclose(cal.reference_ned_, want, atol=1e-9)
+    assert cal.reference_info_["source"] == "WMM2025"
+    with pytest.raises(asvsim.errors.FieldModelError, match="date"):
+        asvsim.calibrate(r.log, "affine")
+    with pytest.raises(asvsim.errors.CalibrationError, match="unknown calibration method"):
+        asvsim.calibrate(r.log, "nope", reference_ned=want)
