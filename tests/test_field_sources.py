@@ -214,7 +214,7 @@ def test_random_field_divergence_and_curl_free(n, e, d):
 def test_random_field_config_errors():
     with pytest.raises(ScenarioError, match=r"world.random_field.depth_m"):
         RandomField.from_config({**RF, "depth_m": -1.0}, "world.random_field")
-    with pytest.raises(ScenarioError, match=r"unknown key world.random_field.amplitude\b"):
+    with pytest.raises(ScenarioError, match=r"world.random_field.amplitude: unknown key"):
         RandomField.from_config({"amplitude": 1.0, "correlation_length_m": 1.0}, "world.random_field")
 
 

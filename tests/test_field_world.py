@@ -124,7 +124,7 @@ def test_random_field_defaults_to_induced_magnetisation(world):
 @pytest.mark.parametrize(
     ("patch", "needle"),
     [
-        ({"colour": "red"}, "unknown key world.colour"),
+        ({"colour": "red"}, "world.colour: unknown key"),
         ({"date": "2026-02-30"}, "world.date"),
         ({"date": "2019-01-01"}, "world.date"),
         ({"model": "WMM1990"}, "world.model"),

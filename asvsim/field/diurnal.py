@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import check_table, get_float, get_int, get_vector, show
 from asvsim.errors import FieldModelError, ScenarioError
-from asvsim.field._config import check_table, get_float, get_int, get_vector
 
 #: One solar day in seconds.
 DAY_S = 86400.0
@@ -84,20 +84,22 @@ class Diurnal:
     ) -> None:
         d = np.asarray(direction_ned, float).reshape(-1)
         if d.shape != (3,) or not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
-            raise FieldModelError(f"Diurnal direction_ned must be a non-zero 3-vector, got {direction_ned!r}")
+            raise FieldModelError(
+                f"Diurnal direction_ned must be a non-zero 3-vector, got {show(direction_ned)}"
+            )
         for name, v in (("amplitude_nT", amplitude_nT), ("pulsation_rms_nT", pulsation_rms_nT)):
             if not (math.isfinite(float(v)) and float(v) >= 0.0):
-                raise FieldModelError(f"Diurnal {name} = {v!r} must be >= 0")
+                raise FieldModelError(f"Diurnal {name} = {show(v)} must be >= 0")
         if not (math.isfinite(float(period_s)) and float(period_s) > 0.0):
-            raise FieldModelError(f"Diurnal period_s = {period_s!r} must be > 0")
+            raise FieldModelError(f"Diurnal period_s = {show(period_s)} must be > 0")
         if not 0.0 < float(pulsation_min_period_s) <= float(pulsation_max_period_s):
             raise FieldModelError(
                 "Diurnal pulsation periods must satisfy 0 < pulsation_min_period_s <= "
-                f"pulsation_max_period_s, got {pulsation_min_period_s!r}, "
-                f"{pulsation_max_period_s!r}"
+                f"pulsation_max_period_s, got {show(pulsation_min_period_s)}, "
+                f"{show(pulsation_max_period_s)}"
             )
         if int(n_pulsations) < 1:
-            raise FieldModelError(f"Diurnal n_pulsations = {n_pulsations!r} must be >= 1")
+            raise FieldModelError(f"Diurnal n_pulsations = {show(n_pulsations)} must be >= 1")
         self.amplitude_nT = float(amplitude_nT)
         self.period_s = float(period_s)
         self.phase_deg = float(phase_deg)

@@ -30,6 +30,7 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import show
 from asvsim.errors import FieldModelError
 
 #: Metres per kilometre (the models take heights in km).
@@ -135,7 +136,7 @@ def _get_model(model: str) -> _Model:
     try:
         return _REGISTRY[str(model)]
     except KeyError:
-        raise FieldModelError(f"unknown field model {model!r}; allowed: {', '.join(MODELS)}") from None
+        raise FieldModelError(f"unknown field model {show(model)}; allowed: {', '.join(MODELS)}") from None
 
 
 def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:
@@ -159,11 +160,11 @@ def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:
         If the value cannot be read as a date.
     """
     if isinstance(date, bool):
-        raise FieldModelError(f"date {date!r} is not a date or a decimal year")
+        raise FieldModelError(f"date {show(date)} is not a date or a decimal year")
     if isinstance(date, (int, float, np.integer, np.floating)):
         y = float(date)
         if not math.isfinite(y):
-            raise FieldModelError(f"date {date!r} is not a finite decimal year")
+            raise FieldModelError(f"date {show(date)} is not a finite decimal year")
         return y
     if isinstance(date, str):
         text = date.strip()
@@ -175,7 +176,7 @@ def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:
             parsed = _dt.datetime.fromisoformat(text.replace("Z", "+00:00"))
         except ValueError:
             raise FieldModelError(
-                f"date {date!r} is not YYYY-MM-DD, an ISO datetime or a decimal year"
+                f"date {show(date)} is not YYYY-MM-DD, an ISO datetime or a decimal year"
             ) from None
         return decimal_year(parsed)
     if isinstance(date, _dt.datetime):
@@ -186,7 +187,7 @@ def decimal_year(date: _dt.date | _dt.datetime | float | int | str) -> float:
         return date.year + (date - start).total_seconds() / (end - start).total_seconds()
     if isinstance(date, _dt.date):
         return decimal_year(_dt.datetime(date.year, date.month, date.day))
-    raise FieldModelError(f"date {date!r} is not a date or a decimal year")
+    raise FieldModelError(f"date {show(date)} is not a date or a decimal year")
 
 
 def year_to_datetime(year: float) -> _dt.datetime:
@@ -274,13 +275,13 @@ def reference_field(
     lat, lon, alt = (np.atleast_1d(a).reshape(-1) for a in (lat, lon, alt))
     for name, a in (("lat_deg", lat), ("lon_deg", lon), ("alt_m", alt)):
         if not np.all(np.isfinite(a)):
-            raise FieldModelError(f"{name} must be finite, got {a[~np.isfinite(a)][0]!r}")
+            raise FieldModelError(f"{name} must be finite, got {show(a[~np.isfinite(a)][0])}")
     if np.any(np.abs(lat) > LAT_LIMIT_DEG):
         bad = lat[np.abs(lat) > LAT_LIMIT_DEG][0]
-        raise FieldModelError(f"lat_deg {bad!r} is outside [-90, 90]")
+        raise FieldModelError(f"lat_deg {show(bad)} is outside [-90, 90]")
     if np.any((alt < ALT_MIN_M) | (alt > ALT_MAX_M)):
         bad = alt[(alt < ALT_MIN_M) | (alt > ALT_MAX_M)][0]
-        raise FieldModelError(f"alt_m {bad!r} is outside [{ALT_MIN_M:g}, {ALT_MAX_M:g}] m")
+        raise FieldModelError(f"alt_m {show(bad)} is outside [{ALT_MIN_M:g}, {ALT_MAX_M:g}] m")
     lon = (lon + 180.0) % 360.0 - 180.0
     out = m.evaluate(lat, lon, alt, year, allow_extrapolation)
     return out[0] if scalar else out

@@ -29,14 +29,15 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.errors import FieldModelError, ScenarioError
-from asvsim.field._config import (
+from asvsim.config import (
     check_table,
     get_float,
     get_int,
     get_interval,
     get_vector,
+    show,
 )
+from asvsim.errors import FieldModelError, ScenarioError
 
 #: mu0 / (4 pi) in nT m / A: ``B[nT] = MU0_4PI_NT * m[A m^2] / r[m]^3`` for a dipole.
 MU0_4PI_NT = 1e-7 * 1e9
@@ -66,7 +67,7 @@ def _grid_points(north_m: NDArray, east_m: NDArray, down_m: float) -> NDArray[np
 def _vec3(value: ArrayLike, name: str) -> NDArray[np.float64]:
     v = np.asarray(value, float).reshape(-1)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise FieldModelError(f"{name} must be 3 finite numbers (north, east, down), got {value!r}")
+        raise FieldModelError(f"{name} must be 3 finite numbers (north, east, down), got {show(value)}")
     return v
 
 
@@ -216,7 +217,7 @@ class Dipole(Source):
 
 def _check_type(cfg: Mapping, kind: str, where: str) -> None:
     if "type" in cfg and cfg["type"] != kind:
-        raise ScenarioError(f"{where}.type = {cfg['type']!r}, expected {kind!r}")
+        raise ScenarioError(f"{where}.type = {show(cfg['type'])}, expected {show(kind)}")
 
 
 # ---------------------------------------------------------------------------- prism
@@ -338,7 +339,7 @@ class Prism(Source):
     def _interval(v: Sequence[float], name: str) -> tuple[float, float]:
         a = np.asarray(v, float).reshape(-1)
         if a.shape != (2,) or not np.all(np.isfinite(a)) or not a[0] < a[1]:
-            raise FieldModelError(f"{name} must be (lower, upper) with lower < upper, got {v!r}")
+            raise FieldModelError(f"{name} must be (lower, upper) with lower < upper, got {show(v)}")
         return float(a[0]), float(a[1])
 
     @property
@@ -485,11 +486,13 @@ class RandomField(Source):
         for name, val, lo, open_ in checks:
             v = float(val)
             if not math.isfinite(v) or v < lo or (open_ and v == lo):
-                raise FieldModelError(f"RandomField {name} = {val!r} must be {'>' if open_ else '>='} {lo:g}")
+                raise FieldModelError(
+                    f"RandomField {name} = {show(val)} must be {'>' if open_ else '>='} {lo:g}"
+                )
         if int(n_modes) < 1:
-            raise FieldModelError(f"RandomField n_modes = {n_modes!r} must be >= 1")
+            raise FieldModelError(f"RandomField n_modes = {show(n_modes)} must be >= 1")
         if min_wavelength_m is not None and not float(min_wavelength_m) > 0.0:
-            raise FieldModelError(f"RandomField min_wavelength_m = {min_wavelength_m!r} must be > 0")
+            raise FieldModelError(f"RandomField min_wavelength_m = {show(min_wavelength_m)} must be > 0")
         self.amplitude_nT = float(amplitude_nT)
         self.correlation_length_m = float(correlation_length_m)
         self.spectral_exponent = float(spectral_exponent)
@@ -745,7 +748,7 @@ class SourceSet:
                 raise ScenarioError(f"{w} must be a table with a 'type' key")
             kind = item["type"]
             if kind not in SOURCE_TYPES:
-                raise ScenarioError(f"{w}.type = {kind!r} is unknown; allowed: {', '.join(SOURCE_TYPES)}")
+                raise ScenarioError(f"{w}.type = {show(kind)} is unknown; allowed: {', '.join(SOURCE_TYPES)}")
             if kind == RandomField.kind:
                 out.append(RandomField.from_config(item, w, rng=rng))
             else:

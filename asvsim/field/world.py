@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import check_table, get_list, get_vector, show
 from asvsim.errors import FieldModelError, ScenarioError
-from asvsim.field._config import check_table, get_list, get_vector
 from asvsim.field.diurnal import Diurnal
 from asvsim.field.reference import MODELS, check_date, reference_field
 from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet, _as_points
@@ -108,7 +108,7 @@ class MagneticWorld:
         if core_ned_nT is not None:
             c = np.asarray(core_ned_nT, float).reshape(-1)
             if c.shape != (3,) or not np.all(np.isfinite(c)):
-                raise FieldModelError(f"core_ned_nT must be 3 finite numbers, got {core_ned_nT!r}")
+                raise FieldModelError(f"core_ned_nT must be 3 finite numbers, got {show(core_ned_nT)}")
             self.core_ned = c
             self.core_gradient = np.zeros((3, 3))
             self.core_from_model = False
@@ -220,7 +220,7 @@ class MagneticWorld:
         if e.size == 0 or n.size == 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(n))):
             raise FieldModelError("truth grid easting_m and northing_m must be finite and non-empty")
         if not math.isfinite(float(depth_m)):
-            raise FieldModelError(f"truth grid depth_m must be finite, got {depth_m!r}")
+            raise FieldModelError(f"truth grid depth_m must be finite, got {show(depth_m)}")
         ee, nn = np.meshgrid(e, n)
         lat, lon = utm.inverse(ee.ravel(), nn.ravel())
         north, east = self.frame.to_ned(lat, lon, self.frame.h0_m - float(depth_m))
@@ -343,10 +343,10 @@ class MagneticWorld:
         cfg = check_table(cfg, where, WORLD_KEYS, ("date",))
         model = cfg.get("model", "WMM2025")
         if model not in MODELS:
-            raise ScenarioError(f"{where}.model = {model!r} is unknown; allowed: {', '.join(MODELS)}")
+            raise ScenarioError(f"{where}.model = {show(model)} is unknown; allowed: {', '.join(MODELS)}")
         extrap = cfg.get("allow_extrapolation", False)
         if not isinstance(extrap, bool):
-            raise ScenarioError(f"{where}.allow_extrapolation must be true or false, got {extrap!r}")
+            raise ScenarioError(f"{where}.allow_extrapolation must be true or false, got {show(extrap)}")
         try:
             year = check_date(model, cfg["date"], extrap)
         except FieldModelError as exc:

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import as_vector, check_table, get_array, get_choice, get_float, show
 from asvsim.errors import ConfigError, ScenarioError
 from asvsim.navigation.ekf import INTEGRATORS, AccelFn, JacFn, NavigationEKF
-from asvsim.sensors._config import as_vector, check_keys, get_array, get_choice, get_float
 from asvsim.sensors.attitude import AttitudeSensorParams
 from asvsim.sensors.gnss import GNSSParams
 
@@ -151,10 +151,10 @@ class NavigationParams:
         ScenarioError
             Unknown key, wrong type or out-of-range value.
         """
-        check_keys(cfg, CONFIG_KEYS, section)
+        check_table(cfg, section, CONFIG_KEYS)
         enabled = cfg.get("enabled", True)
         if not isinstance(enabled, bool):
-            raise ScenarioError(f"{section}.enabled: {enabled!r} must be true or false")
+            raise ScenarioError(f"{section}.enabled: {show(enabled)} must be true or false")
         gnss = gnss if gnss is not None else GNSSParams(noise_m=(0.5, 0.5))
         head_default = float(attitude.noise_deg[2]) if attitude is not None else 0.05
         # a filter that believes a noise-free sensor is brittle: floor the assumed noises

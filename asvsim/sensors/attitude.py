@@ -19,9 +19,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import as_vector, check_table, get_array, get_float
 from asvsim.errors import ConfigError, ScenarioError
 from asvsim.frames import wrap_angle
-from asvsim.sensors._config import as_vector, check_keys, get_array, get_float
 from asvsim.sensors._noise import random_walk
 
 DEFAULT_RATE_HZ = 100.0
@@ -102,7 +102,7 @@ class AttitudeSensorParams:
         ScenarioError
             Unknown key, wrong shape, value out of range, or both bias keys given.
         """
-        check_keys(cfg, CONFIG_KEYS, section)
+        check_table(cfg, section, CONFIG_KEYS)
         if "bias_deg" in cfg and "bias_std_deg" in cfg:
             raise ScenarioError(f"{section}.bias_std_deg: give either bias_deg or bias_std_deg")
         std = get_array(cfg, "bias_std_deg", section, (3,), DEFAULT_BIAS_STD_DEG, 0.0, MAX_BIAS_DEG)

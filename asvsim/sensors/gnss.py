@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import as_vector, check_table, get_array, get_float
 from asvsim.errors import ConfigError
-from asvsim.sensors._config import as_vector, check_keys, get_array, get_float
 
 DEFAULT_RATE_HZ = 10.0
 DEFAULT_NOISE_M = (0.5, 0.5)  # north, east; SBAS-class receiver
@@ -104,7 +104,7 @@ class GNSSParams:
         ScenarioError
             Unknown key, wrong shape or out-of-range value.
         """
-        check_keys(cfg, CONFIG_KEYS, section)
+        check_table(cfg, section, CONFIG_KEYS)
         return cls(
             rate_Hz=get_float(cfg, "rate_Hz", section, DEFAULT_RATE_HZ, 0.0, MAX_RATE_HZ, True),
             noise_m=get_array(cfg, "noise_m", section, (2,), DEFAULT_NOISE_M, 0.0, MAX_NOISE_M),

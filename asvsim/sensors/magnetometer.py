@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import check_table, freeze, get_array, get_choice, get_float, get_int, show
 from asvsim.errors import ConfigError, ScenarioError
 from asvsim.frames import euler_to_dcm, rotation_from_vector
-from asvsim.sensors._config import check_keys, freeze, get_array, get_choice, get_float
 from asvsim.sensors._noise import random_walk, white_std_from_density
 
 # Defaults of the scenario table (METHODS.md, "Magnetometer distortion model").
@@ -231,7 +231,7 @@ class MagnetometerParams:
         ScenarioError
             Unknown key, wrong shape or type, value out of range, conflicting keys.
         """
-        check_keys(cfg, CONFIG_KEYS, section)
+        check_table(cfg, section, CONFIG_KEYS)
         mode = get_choice(cfg, "distortion", section, "random", DISTORTION_MODES)
         if mode == "none":
             for key in _DISTORTION_KEYS:
@@ -367,21 +367,12 @@ def _n_thrusters(cfg: Mapping[str, Any], section: str) -> int:
         k = arr.shape[1] if arr.ndim == 2 else -1
         if value is not None and value != k:
             raise ScenarioError(
-                f"{section}.n_thrusters: {value!r} disagrees with the {k} columns of current_coeffs_nT_per_A"
+                f"{section}.n_thrusters: {show(value)} disagrees with the {k} columns of "
+                "current_coeffs_nT_per_A"
             )
         if k >= 0:
             return k
-    if value is None:
-        return DEFAULT_N_THRUSTERS
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, (int, np.integer))
-        or not (0 <= value <= MAX_THRUSTERS)
-    ):
-        raise ScenarioError(
-            f"{section}.n_thrusters: {value!r} is not allowed; expected an integer in [0, {MAX_THRUSTERS}]"
-        )
-    return int(value)
+    return get_int(cfg, "n_thrusters", section, DEFAULT_N_THRUSTERS, 0, MAX_THRUSTERS)
 
 
 def _explicit_distortion(cfg: Mapping[str, Any], section: str, n_k: int) -> dict[str, NDArray[np.float64]]:
