@@ -8,12 +8,34 @@ broadcast over leading axes; rotation matrices have shape ``(..., 3, 3)``.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.jit import kernel
+
+#: 2 pi, the period of :func:`wrap`.
+TWO_PI = 2.0 * math.pi
+
+
+@kernel(inline="always")
+def wrap(a: float) -> float:
+    """Wrap an angle to [-pi, pi): ``a - 2 pi floor((a + pi) / (2 pi))``, the one copy of the wrap.
+
+    A numba kernel (inlined into the guidance and control laws that call it); the same Python
+    function runs vectorised under numpy in :func:`wrap_angle`, so both give the same result
+    (to the rounding of the fused multiply-add the kernel may use). Written with floor rather
+    than the float ``%``, which numba compiles to a call of the C ``fmod`` (about a tenth of the
+    controller's time in the environments' step); an angle already in [-pi, pi) comes back
+    unchanged. The one rounding case: an angle within an ulp below +pi gives ``a + pi``
+    rounding to 2 pi, hence ``a - 2 pi``, one ulp below -pi.
+    """
+    return a - TWO_PI * np.floor((a + math.pi) / TWO_PI)
+
 
 def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
-    """Wrap angles to the half-open interval [-pi, pi).
+    """Wrap angles to the half-open interval [-pi, pi) (:func:`wrap`, vectorised).
 
     Parameters
     ----------
@@ -25,7 +47,7 @@ def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
     ndarray or float
         The same angles wrapped to [-pi, pi).
     """
-    a = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    a = wrap.py_func(np.asarray(angle, dtype=float))
     return float(a) if a.ndim == 0 else a
 
 

@@ -28,9 +28,8 @@ from collections.abc import Mapping
 import numpy as np
 
 from asvsim.config import Key
+from asvsim.frames import wrap  # re-exported: control and envs import it from here
 from asvsim.jit import kernel
-
-TWO_PI = 2.0 * math.pi
 
 GUIDANCE_LAWS: dict[str, int] = {"blended": 0, "los": 1, "lookahead": 2, "ilos": 3}
 
@@ -67,16 +66,6 @@ def guidance_params(cfg: Mapping, speed_mps: float) -> np.ndarray:
     gp[G_ACCEPT] = cfg["acceptance_radius_m"]
     gp[G_SPEED] = speed_mps
     return gp
-
-
-@kernel(inline="always")
-def wrap(a: float) -> float:
-    """Wrap an angle to [-pi, pi): ``a - 2 pi floor((a + pi) / (2 pi))``.
-
-    Written with floor rather than Python's float ``%``, which numba compiles to a call of
-    the C ``fmod`` (about a tenth of the controller's time in the environments' step).
-    """
-    return a - TWO_PI * math.floor((a + math.pi) / TWO_PI)
 
 
 @kernel
