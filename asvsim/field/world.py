@@ -30,8 +30,9 @@ from numpy.typing import ArrayLike, NDArray
 from asvsim.config import check_table, get_list, get_vector, show
 from asvsim.errors import FieldModelError, ScenarioError
 from asvsim.field.diurnal import Diurnal
+from asvsim.field.kernels import as_points
 from asvsim.field.reference import MODELS, check_date, reference_field
-from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet, _as_points
+from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet
 from asvsim.frames import field_elements
 from asvsim.geo import GRID_DIMS, LocalFrame, UTMProjection, cf_crs_variable, cf_grid_coords
 from asvsim.io import write_netcdf
@@ -134,7 +135,7 @@ class MagneticWorld:
     # ------------------------------------------------------------------ evaluation
     def core_field_ned(self, points_m: ArrayLike) -> NDArray[np.float64]:
         """First-order core field (n, 3) NED nT at local points (n, 3) m."""
-        p = _as_points(points_m)
+        p = as_points(points_m)
         return self.core_ned + p @ self.core_gradient.T
 
     def anomaly_ned(self, points_m: ArrayLike) -> NDArray[np.float64]:
@@ -163,7 +164,7 @@ class MagneticWorld:
         ndarray, shape (n, 3)
             ``core + anomaly (+ diurnal)`` in NED nT.
         """
-        p = _as_points(points_m)
+        p = as_points(points_m)
         out = self.core_field_ned(p) + self.anomaly_ned(p)
         if time_s is not None and self.diurnal is not None:
             t = np.asarray(time_s, float).reshape(-1)

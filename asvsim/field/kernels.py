@@ -1,0 +1,356 @@
+"""Forward kernels of the anomaly sources: numpy, vectorised over sources and points.
+
+Positions are local NED metres (down positive), fields NED nT. The source classes of
+:mod:`asvsim.field.sources` hold the parameters and call these; they can also be called on
+raw arrays (many dipoles at once, a prism's tensor, a set of spectral modes).
+
+- :func:`dipole_field`: summed field of point dipoles.
+- :func:`prism_tensor` / :func:`prism_field`: uniformly magnetised rectangular prism, closed
+  form (Bhattacharyya 1964; the prism-gravity-gradient kernels of Plouff 1976 / Nagy et al.
+  2000 via Poisson's relation).
+- :class:`Modes`, :func:`draw_modes`, :func:`modes_field`, :func:`modes_field_grid`: a sum of
+  random spectral modes, each an exact potential field (the random geology of
+  :class:`~asvsim.field.sources.RandomField`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from asvsim.errors import FieldModelError
+
+#: mu0 / (4 pi) in nT m / A: ``B[nT] = MU0_4PI_NT * m[A m^2] / r[m]^3`` for a dipole.
+MU0_4PI_NT = 1e-7 * 1e9
+#: mu0 in nT m / A: ``B = mu0 M`` inside a magnetised body adds this times M [A/m].
+MU0_NT = 4.0 * math.pi * MU0_4PI_NT
+#: Source-point pairs evaluated per vectorised chunk (bounds memory, keeps data in cache).
+PAIR_CHUNK = 2**14
+#: Spectral modes evaluated per chunk of points, same purpose.
+MODE_CHUNK = 2**16
+#: Upper wavenumber cut as a multiple of 1/depth: the field power there is exp(-2 * this).
+K_DEPTH_CUT = 20.0
+#: Points of the radial wavenumber grid used to sample the spectrum.
+N_SPECTRUM_GRID = 4096
+
+
+def as_points(points_m: ArrayLike) -> NDArray[np.float64]:
+    """``points_m`` as a float (n, 3) array (one point (3,) becomes (1, 3)); FieldModelError else."""
+    p = np.asarray(points_m, float)
+    if p.ndim == 1 and p.shape == (3,):
+        p = p[None, :]
+    if p.ndim != 2 or p.shape[1] != 3:
+        raise FieldModelError(f"points_m must have shape (n, 3), got {np.shape(points_m)}")
+    return p
+
+
+def grid_points(north_m: NDArray, east_m: NDArray, down_m: float) -> NDArray[np.float64]:
+    """(ny * nx, 3) NED points of the grid north_m x east_m at one depth, rows north-major."""
+    gn, ge = np.meshgrid(north_m, east_m, indexing="ij")
+    return np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
+
+
+def direction_ned(inclination_deg: float, declination_deg: float) -> NDArray[np.float64]:
+    """Unit NED vector of an inclination (down positive) and declination (east of north)."""
+    i, d = math.radians(inclination_deg), math.radians(declination_deg)
+    return np.array([math.cos(i) * math.cos(d), math.cos(i) * math.sin(d), math.sin(i)])
+
+
+# ------------------------------------------------------------------------- dipoles
+def dipole_field(positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike) -> NDArray[np.float64]:
+    """Summed field of point dipoles, vectorised over dipoles and points.
+
+    Parameters
+    ----------
+    positions_m : array_like, shape (k, 3)
+        Dipole positions, local NED metres.
+    moments_Am2 : array_like, shape (k, 3)
+        Dipole moments, NED components in A m^2.
+    points_m : array_like, shape (n, 3)
+        Evaluation points, local NED metres.
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        ``sum_k mu0 / (4 pi r^3) (3 (m_k . r_hat) r_hat - m_k)`` in nT, with ``r`` from the
+        dipole to the point. A point exactly at a dipole gets NaN.
+
+    Notes
+    -----
+    Work is done in chunks of about :data:`PAIR_CHUNK` dipole-point pairs, so memory stays
+    bounded (a few MB) for any number of points.
+    """
+    pos = np.asarray(positions_m, float).reshape(-1, 3)
+    mom = np.asarray(moments_Am2, float).reshape(-1, 3)
+    pts = as_points(points_m)
+    out = np.zeros((pts.shape[0], 3))
+    if pos.shape[0] == 0 or pts.shape[0] == 0:
+        return out
+    mx, my, mz = mom[:, 0], mom[:, 1], mom[:, 2]
+    step = max(1, PAIR_CHUNK // pos.shape[0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for s in range(0, pts.shape[0], step):
+            p = pts[s : s + step]
+            dx = p[:, 0, None] - pos[:, 0]
+            dy = p[:, 1, None] - pos[:, 1]
+            dz = p[:, 2, None] - pos[:, 2]
+            r2 = dx * dx
+            r2 += dy * dy
+            r2 += dz * dz
+            ir2 = 1.0 / r2
+            ir3 = np.sqrt(ir2)
+            ir3 *= ir2
+            a = dx * mx
+            a += dy * my
+            a += dz * mz
+            a *= ir2
+            a *= ir3
+            a *= 3.0
+            out[s : s + step, 0] = np.einsum("ij,ij->i", a, dx) - ir3 @ mx
+            out[s : s + step, 1] = np.einsum("ij,ij->i", a, dy) - ir3 @ my
+            out[s : s + step, 2] = np.einsum("ij,ij->i", a, dz) - ir3 @ mz
+    out *= MU0_4PI_NT
+    return out
+
+
+# -------------------------------------------------------------------------- prisms
+def _safe_arctan(y: NDArray, x: NDArray) -> NDArray:
+    """arctan(y / x) on the principal branch, with the x -> 0 limit +-pi/2 (0 when y = 0).
+
+    Call inside ``np.errstate(divide="ignore", invalid="ignore")``.
+    """
+    return np.where(x != 0.0, np.arctan(y / x), 0.5 * np.pi * np.sign(y))
+
+
+def _safe_log_sum(a: NDArray, r: NDArray, rho2: NDArray) -> NDArray:
+    """log(a + r) for r = sqrt(a^2 + rho2), without cancellation when a < 0.
+
+    For a < 0 it uses log(a + r) = log(rho2) - log(r - a); the log(rho2) term is dropped
+    when rho2 = 0 (it cancels between the two corners that share it). Call inside
+    ``np.errstate(divide="ignore", invalid="ignore")``.
+    """
+    neg = a < 0.0
+    lr = np.log(np.where(rho2 > 0.0, rho2, 1.0))
+    return np.where(neg, lr - np.log(np.where(neg, r - a, 1.0)), np.log(np.where(neg, 1.0, a + r)))
+
+
+#: Corner signs of the prism sum, +1 at an upper bound, -1 at a lower one, (2, 2, 2) flat.
+_CORNER_SIGN = np.array(
+    [(2 * i - 1) * (2 * j - 1) * (2 * k - 1) for i in (0, 1) for j in (0, 1) for k in (0, 1)], float
+)
+_CORNER_INDEX = np.array([(i, j, k) for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+
+
+def prism_tensor(
+    points_m: ArrayLike,
+    north_m: tuple[float, float],
+    east_m: tuple[float, float],
+    down_m: tuple[float, float],
+) -> NDArray[np.float64]:
+    """Second derivatives of the Newtonian potential of a unit-density rectangular prism.
+
+    ``T_ij = d^2/dx_i dx_j  integral_prism dV' / |r - r'|`` (dimensionless) at each point,
+    the kernel of both the gravity gradient and (Poisson's relation) the magnetic field:
+    ``H = T M / (4 pi)`` for a uniform magnetisation M. With corner offsets
+    ``(u, v, w) = corner - point``, ``R = |(u, v, w)|`` and sign s (+1 upper, -1 lower
+    bound per axis): ``T_xx = -sum s atan(v w / (u R))`` (cyclic for yy, zz) and
+    ``T_xy = sum s log(w + R)`` (cyclic for xz, yz).
+
+    Parameters
+    ----------
+    points_m : array_like, shape (n, 3)
+        Local NED points in metres.
+    north_m, east_m, down_m : (float, float)
+        Extent of the prism along each axis, lower < upper.
+
+    Returns
+    -------
+    ndarray, shape (n, 3, 3)
+        Symmetric tensors; trace 0 outside the prism, -4 pi inside.
+    """
+    p = as_points(points_m)
+    bounds = np.array([north_m, east_m, down_m], float)  # (3, 2)
+    # corner offsets, shape (3, n, 8): axis 0 is (u, v, w)
+    corners = bounds[np.arange(3)[:, None], _CORNER_INDEX.T]  # (3, 8)
+    d = corners[:, None, :] - p.T[:, :, None]
+    u, v, w = d
+    sq = d * d
+    r = np.sqrt(sq.sum(axis=0))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # diagonal: atan(v w / (u R)), atan(u w / (v R)), atan(u v / (w R))
+        num = np.stack([v * w, u * w, u * v])
+        diag = -np.einsum("k,cnk->cn", _CORNER_SIGN, _safe_arctan(num, d * r))
+        # off-diagonal xy, xz, yz: log(w + R), log(v + R), log(u + R)
+        a = np.stack([w, v, u])
+        rho2 = np.stack([sq[0] + sq[1], sq[0] + sq[2], sq[1] + sq[2]])
+        off = np.einsum("k,cnk->cn", _CORNER_SIGN, _safe_log_sum(a, r, rho2))
+    txx, tyy, tzz = diag
+    txy, txz, tyz = off
+    return np.stack(
+        [
+            np.stack([txx, txy, txz], -1),
+            np.stack([txy, tyy, tyz], -1),
+            np.stack([txz, tyz, tzz], -1),
+        ],
+        -2,
+    )
+
+
+def prism_contains(
+    points_m: ArrayLike,
+    north_m: tuple[float, float],
+    east_m: tuple[float, float],
+    down_m: tuple[float, float],
+) -> NDArray[np.bool_]:
+    """True for points strictly inside the prism ``north_m x east_m x down_m``."""
+    p = as_points(points_m)
+    inside = np.ones(p.shape[0], bool)
+    for k, (lo, hi) in enumerate((north_m, east_m, down_m)):
+        inside &= (p[:, k] > lo) & (p[:, k] < hi)
+    return inside
+
+
+def prism_field(
+    points_m: ArrayLike,
+    north_m: tuple[float, float],
+    east_m: tuple[float, float],
+    down_m: tuple[float, float],
+    magnetization_Am: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """Field (n, 3) in nT of a uniformly magnetised prism (``magnetization_Am`` NED, A/m).
+
+    Outside ``B = mu0 T M / (4 pi)``; inside ``B = mu0 (T M / (4 pi) + M)``, ``T`` being
+    :func:`prism_tensor`.
+    """
+    p = as_points(points_m)
+    t = prism_tensor(p, north_m, east_m, down_m)
+    b = MU0_4PI_NT * (t @ magnetization_Am)
+    b[prism_contains(p, north_m, east_m, down_m)] += MU0_NT * magnetization_Am
+    return b
+
+
+# ------------------------------------------------------------------ spectral modes
+class Modes(NamedTuple):
+    """Spectral modes ``B_j = Re[c_j (i khat_j, 1) exp(i kvec_j . (n, e) + k_j d)]``.
+
+    ``k`` (M,) wavenumbers (rad/m), ``khat`` (M, 2) unit horizontal directions, ``kvec``
+    (M, 2) = ``khat * k``, ``c`` (M,) complex amplitudes (nT).
+    """
+
+    k: NDArray[np.float64]
+    khat: NDArray[np.float64]
+    kvec: NDArray[np.float64]
+    c: NDArray[np.complex128]
+
+
+def draw_modes(
+    seed: int,
+    n_modes: int,
+    amplitude_nT: float,
+    correlation_length_m: float,
+    spectral_exponent: float,
+    depth_m: float,
+    extent_m: float,
+    min_wavelength_m: float | None,
+    direction_ned: NDArray[np.float64],
+) -> Modes:
+    """Draw the spectral modes of a random magnetised sheet (see
+    :class:`~asvsim.field.sources.RandomField` for the model and the parameters).
+
+    Wavenumbers by stratified inverse-CDF sampling of the field's radial power per unit log k,
+    ``k^4 P(k) exp(-2 k depth)``, between ``2 pi / extent_m`` and ``K_DEPTH_CUT / depth_m`` (or
+    ``2 pi / min_wavelength_m``); uniform directions; complex-normal amplitudes scaled so the
+    RMS of the field along ``direction_ned`` over the plane down = 0 is ``amplitude_nT``.
+    """
+    rng = np.random.default_rng(seed)
+    k_min = 2.0 * math.pi / extent_m
+    k_max = K_DEPTH_CUT / depth_m
+    if min_wavelength_m is not None:
+        k_max = min(k_max, 2.0 * math.pi / min_wavelength_m)
+    if not k_max > k_min:
+        raise FieldModelError(
+            f"RandomField has an empty wavenumber band: extent_m = {extent_m:g} must "
+            f"exceed the shortest wavelength {2.0 * math.pi / k_max:g} m"
+        )
+    # Inverse-CDF sampling of log k, stratified so the realised spectrum is smooth.
+    grid = np.linspace(math.log(k_min), math.log(k_max), N_SPECTRUM_GRID)
+    kg = np.exp(grid)
+    kl = kg * correlation_length_m
+    log_p = -0.5 * spectral_exponent * np.log1p(kl * kl)
+    dens = np.exp(4.0 * np.log(kg) + log_p - 2.0 * kg * depth_m)  # k^2 * k^2 P(k) e^(-2kh)
+    cdf = np.concatenate([[0.0], np.cumsum(0.5 * (dens[1:] + dens[:-1]) * np.diff(grid))])
+    cdf /= cdf[-1]
+    u = (np.arange(n_modes) + rng.random(n_modes)) / n_modes
+    k = np.exp(np.interp(u, cdf, grid))
+    theta = rng.uniform(0.0, 2.0 * math.pi, n_modes)
+    sigma = (rng.standard_normal(n_modes) + 1j * rng.standard_normal(n_modes)) / math.sqrt(2.0)
+    khat = np.stack([np.cos(theta), np.sin(theta)], -1)
+    m = direction_ned
+    big_theta = 1j * (khat @ m[:2]) + m[2]  # m . (i k_hat, 1)
+    c = sigma * big_theta
+    # m . B of mode j at down = 0 is Re[c_j Theta_j exp(i phase)]: RMS^2 = sum |c Theta|^2 / 2
+    rms = math.sqrt(0.5 * float(np.sum(np.abs(c * big_theta) ** 2)))
+    scale = amplitude_nT / rms if rms > 0.0 else 0.0
+    return Modes(k, khat, khat * k[:, None], c * scale)
+
+
+def _mode_weights(modes: Modes) -> tuple[NDArray, NDArray]:
+    # B = cos(phase) g @ w_cos + sin(phase) g @ w_sin, g = exp(k down), per mode j:
+    # north -g khat_n (a sin + b cos), east likewise, down g (a cos - b sin).
+    a, b = modes.c.real, modes.c.imag
+    kn, ke = modes.khat[:, 0], modes.khat[:, 1]
+    return np.stack([-b * kn, -b * ke, a], axis=1), np.stack([-a * kn, -a * ke, -b], axis=1)
+
+
+def modes_field(modes: Modes, points_m: ArrayLike) -> NDArray[np.float64]:
+    """Summed field (n, 3) in nT of the modes at local NED points (n, 3).
+
+    Work is done in chunks of about :data:`MODE_CHUNK` mode-point pairs; a chunk at one depth
+    (a truth grid, a level sensor) folds the depth factor into the weights.
+    """
+    p = as_points(points_m)
+    out = np.empty((p.shape[0], 3))
+    w_cos, w_sin = _mode_weights(modes)
+    step = max(1, MODE_CHUNK // len(modes.k))
+    for s in range(0, p.shape[0], step):
+        q = p[s : s + step]
+        phase = q[:, :2] @ modes.kvec.T
+        z = q[:, 2]
+        if np.all(z == z[0]):
+            g = np.exp(modes.k * z[0])
+            out[s : s + step] = np.cos(phase) @ (w_cos * g[:, None])
+            out[s : s + step] += np.sin(phase) @ (w_sin * g[:, None])
+        else:
+            g = np.exp(np.outer(z, modes.k))
+            out[s : s + step] = (np.cos(phase) * g) @ w_cos
+            out[s : s + step] += (np.sin(phase) * g) @ w_sin
+    return out
+
+
+def modes_field_grid(
+    modes: Modes, north_m: NDArray[np.float64], east_m: NDArray[np.float64], down_m: float
+) -> NDArray[np.float64]:
+    """:func:`modes_field` on the grid ``north_m x east_m`` at one depth, (ny, nx, 3), separably.
+
+    Each mode's phase k . p is k_n n + k_e e, so cos and sin of it come from the angle sums of
+    ``len(north) + len(east)`` evaluations per mode rather than ``len(north) x len(east)``; the
+    sum over modes is then one matrix product per component (same values to rounding).
+    """
+    nn, ee = np.asarray(north_m, float), np.asarray(east_m, float)
+    w_cos, w_sin = _mode_weights(modes)
+    g = np.exp(modes.k * down_m)
+    w_cos = w_cos * g[:, None]
+    w_sin = w_sin * g[:, None]
+    pn, pe = np.outer(nn, modes.kvec[:, 0]), np.outer(ee, modes.kvec[:, 1])
+    cn, sn, ce, se = np.cos(pn), np.sin(pn), np.cos(pe), np.sin(pe)
+    # cos(pn + pe) w_c + sin(pn + pe) w_s = cn (ce w_c + se w_s) + sn (ce w_s - se w_c)
+    left = np.hstack([cn, sn])  # (ny, 2M)
+    out = np.empty((len(nn), len(ee), 3))
+    for c in range(3):
+        right = np.vstack([w_cos[:, c, None] * ce.T + w_sin[:, c, None] * se.T,
+                           w_sin[:, c, None] * ce.T - w_cos[:, c, None] * se.T])  # fmt: skip
+        out[:, :, c] = left @ right
+    return out
