@@ -384,12 +384,12 @@ def test_transition_and_noise_match_van_loan_discretisation():
 @settings(deadline=None)
 @given(st.integers(1, 4), st.integers(0, 2**32 - 1))
 def test_spd_inverse_is_the_inverse(m, seed):
-    from asvsim.navigation.ekf import _spd_inverse
+    from asvsim.navigation.algebra import spd_inverse
 
     rng = np.random.default_rng(seed)
     L = rng.normal(size=(m, m))
     S = L @ L.T + 0.1 * np.eye(m)
-    np.testing.assert_allclose(_spd_inverse(S) @ S, np.eye(m), atol=1e-8)
+    np.testing.assert_allclose(spd_inverse(S) @ S, np.eye(m), atol=1e-8)
 
 
 def test_joseph_update_rejects_indefinite_innovation_covariance():

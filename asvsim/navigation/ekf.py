@@ -17,12 +17,10 @@ position noise must absorb the current's drift.
 
 Filtering is done by :class:`filterpy.kalman.ExtendedKalmanFilter`: its ``predict`` propagates
 the covariance with our Jacobian and its ``update`` applies each measurement (Joseph form),
-with a wrapped heading residual. The filter runs once per GNSS epoch (10 Hz, some 37 000 times
-for a one-hour survey), so the small fixed-size algebra around filterpy (the transition matrix
-and process noise of :func:`transition_and_noise`, the Joseph update of :func:`joseph_update`)
-is compiled with numba: in numpy its per-call overhead was most of the survey's run time. The
-update is tested against filterpy's own ``update``, the transition and noise against the
-exact (Van Loan) discretisation.
+with a wrapped heading residual. This module holds the filter and its measurement models
+(GNSS antenna, heading, yaw rate); the process model and integrators are in
+:mod:`asvsim.navigation.process`, the compiled transition, noise and Joseph update in
+:mod:`asvsim.navigation.algebra`.
 """
 
 from __future__ import annotations
@@ -33,88 +31,24 @@ from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
-from numba import njit
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import ConfigError
-from asvsim.frames import wrap_angle
-
-AccelFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
-JacFn = Callable[[NDArray[np.float64], NDArray[np.float64]], NDArray[np.float64]]
-
-N_STATE = 6
-IDX_N, IDX_E, IDX_PSI, IDX_U, IDX_V, IDX_R = range(N_STATE)
-FD_STEP = 1e-7  # finite-difference step for the acceleration Jacobian, relative to max(|nu|, 1)
-
-
-def _deriv(
-    x: NDArray[np.float64], tau: NDArray[np.float64], accel_fn: AccelFn, a: ArrayLike | None = None
-) -> NDArray:
-    """State derivative; ``a`` is ``accel_fn(nu, tau)`` when already known."""
-    c, s = math.cos(x[IDX_PSI]), math.sin(x[IDX_PSI])
-    u, v, r = x[IDX_U], x[IDX_V], x[IDX_R]
-    if a is None:
-        a = accel_fn(x[IDX_U:], tau)
-    return np.array((u * c - v * s, u * s + v * c, r, a[0], a[1], a[2]))
-
-
-def _step_euler(x: NDArray, k1: NDArray, tau: NDArray, dt: float, fn: AccelFn) -> NDArray:
-    return x + dt * k1
-
-
-def _step_heun(x: NDArray, k1: NDArray, tau: NDArray, dt: float, fn: AccelFn) -> NDArray:
-    k2 = _deriv(x + dt * k1, tau, fn)
-    return x + (0.5 * dt) * (k1 + k2)
-
-
-def _step_rk4(x: NDArray, k1: NDArray, tau: NDArray, dt: float, fn: AccelFn) -> NDArray:
-    k2 = _deriv(x + (0.5 * dt) * k1, tau, fn)
-    k3 = _deriv(x + (0.5 * dt) * k2, tau, fn)
-    k4 = _deriv(x + dt * k3, tau, fn)
-    return x + (dt / 6.0) * (k1 + 2.0 * (k2 + k3) + k4)
-
-
-#: Mean-state integrators by name: ``step(x, k1, tau, dt, accel_fn)`` advances ``x`` by one
-#: step of length ``dt`` with ``tau`` held constant, ``k1`` being the derivative at ``x``.
-INTEGRATORS: dict[str, Callable[[NDArray, NDArray, NDArray, float, AccelFn], NDArray]] = {
-    "euler": _step_euler,
-    "heun": _step_heun,
-    "rk4": _step_rk4,
-}
-
-
-def finite_difference_jacobian(
-    accel_fn: AccelFn,
-    nu: NDArray[np.float64],
-    tau: NDArray[np.float64],
-    a0: ArrayLike | None = None,
-) -> NDArray[np.float64]:
-    """Jacobian d accel / d nu (3, 3) by forward differences.
-
-    Parameters
-    ----------
-    accel_fn : callable
-        ``accel_fn(nu, tau) -> nu_dot``.
-    nu : ndarray, shape (3,)
-        Body velocities (m/s, m/s, rad/s).
-    tau : ndarray, shape (3,)
-        Generalised force (N, N, N m).
-    a0 : array_like, shape (3,), optional
-        ``accel_fn(nu, tau)`` if already computed (saves one call).
-
-    Returns
-    -------
-    ndarray, shape (3, 3)
-    """
-    a0 = np.asarray(accel_fn(nu, tau) if a0 is None else a0, float)
-    J = np.empty((3, 3))
-    nup = np.array(nu, dtype=float)
-    for j in range(3):
-        h = FD_STEP * max(abs(float(nu[j])), 1.0)
-        nup[j] = nu[j] + h
-        J[:, j] = (np.asarray(accel_fn(nup, tau), float) - a0) / h
-        nup[j] = nu[j]
-    return J
+from asvsim.frames import wrap
+from asvsim.navigation.algebra import joseph_update, transition_and_noise
+from asvsim.navigation.process import (
+    IDX_E,
+    IDX_N,
+    IDX_PSI,
+    IDX_R,
+    IDX_U,
+    INTEGRATORS,
+    N_STATE,
+    AccelFn,
+    JacFn,
+    derivative,
+    finite_difference_jacobian,
+)
 
 
 class _Core(ExtendedKalmanFilter):
@@ -160,165 +94,12 @@ class _Core(ExtendedKalmanFilter):
         self.P_post = self.P
 
 
-# Small dense products written as a loop: numba's ``@`` goes through BLAS, whose call overhead
-# dominates at these sizes (6 x 6 and below).
-@njit(cache=True, inline="always")
-def _mm(A: NDArray, B: NDArray) -> NDArray:
-    """``A @ B``."""
-    n, k = A.shape
-    m = B.shape[1]
-    out = np.zeros((n, m))
-    for i in range(n):
-        for p in range(k):
-            a = A[i, p]
-            if a != 0.0:
-                for j in range(m):
-                    out[i, j] += a * B[p, j]
-    return out
-
-
-@njit(cache=True, inline="always")
-def _spd_inverse(S: NDArray) -> NDArray:
-    """Inverse of a symmetric positive-definite matrix by Cholesky (``S = L L^T``)."""
-    m = S.shape[0]
-    L = np.zeros((m, m))
-    for j in range(m):
-        d = S[j, j]
-        for p in range(j):
-            d -= L[j, p] * L[j, p]
-        if not d > 0.0:
-            raise np.linalg.LinAlgError("innovation covariance is not positive definite")
-        L[j, j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            acc = S[i, j]
-            for p in range(j):
-                acc -= L[i, p] * L[j, p]
-            L[i, j] = acc / L[j, j]
-    Li = np.zeros((m, m))  # L^-1, lower triangular
-    for i in range(m):
-        Li[i, i] = 1.0 / L[i, i]
-        for j in range(i):
-            acc = 0.0
-            for p in range(j, i):
-                acc -= L[i, p] * Li[p, j]
-            Li[i, j] = acc / L[i, i]
-    out = np.empty((m, m))  # S^-1 = L^-T L^-1
-    for i in range(m):
-        for j in range(i, m):
-            acc = 0.0
-            for p in range(j, m):
-                acc += Li[p, i] * Li[p, j]
-            out[i, j] = out[j, i] = acc
-    return out
-
-
-@njit(cache=True)
-def joseph_update(
-    x: NDArray[np.float64],
-    P: NDArray[np.float64],
-    y: NDArray[np.float64],
-    H: NDArray[np.float64],
-    R: NDArray[np.float64],
-) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray]:
-    """Kalman measurement update in Joseph form.
-
-    ``S = H P H^T + R``, ``K = P H^T S^-1``, ``x+ = x + K y``,
-    ``P+ = (I - K H) P (I - K H)^T + K R K^T`` (symmetric and positive for any gain).
-
-    Parameters
-    ----------
-    x : ndarray, shape (n,)
-        Prior state.
-    P : ndarray, shape (n, n)
-        Prior covariance.
-    y : ndarray, shape (m,)
-        Innovation ``z - h(x)`` (angles already wrapped).
-    H : ndarray, shape (m, n)
-        Measurement Jacobian at ``x``.
-    R : ndarray, shape (m, m)
-        Measurement noise covariance.
-
-    Returns
-    -------
-    x_post, P_post, S, S_inv, K
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        If ``S`` is not positive definite.
-    """
-    n = x.shape[0]
-    PHT = _mm(P, H.T)
-    S = _mm(H, PHT) + R
-    SI = _spd_inverse(S)
-    K = _mm(PHT, SI)
-    I_KH = -_mm(K, H)
-    for i in range(n):
-        I_KH[i, i] += 1.0
-    P_post = _mm(_mm(I_KH, P), I_KH.T) + _mm(_mm(K, R), K.T)
-    x_post = x.copy()
-    for i in range(n):
-        for j in range(y.shape[0]):
-            x_post[i] += K[i, j] * y[j]
-    return x_post, P_post, S, SI, K
-
-
-@njit(cache=True)
-def transition_and_noise(
-    x: NDArray[np.float64], J_nu: NDArray[np.float64], qc_diag: NDArray[np.float64], dt: float
-) -> tuple[NDArray, NDArray]:
-    """Discrete transition matrix and process noise of the navigation model over ``dt``.
-
-    With the continuous Jacobian ``A = d f / d x`` of the process model in the module
-    docstring (kinematics in closed form, ``J_nu = d a / d nu`` from the vessel model) and the
-    diagonal continuous noise ``Qc``, to second order in ``dt``::
-
-        F = I + A dt + (A dt)^2 / 2
-        Q = Qc dt + (A Qc + Qc A^T) dt^2 / 2 + A Qc A^T dt^3 / 3
-
-    Parameters
-    ----------
-    x : ndarray, shape (6,)
-        State at the start of the step.
-    J_nu : ndarray, shape (3, 3)
-        Acceleration Jacobian with respect to the body velocities.
-    qc_diag : ndarray, shape (6,)
-        Continuous process-noise PSDs (state units squared per second).
-    dt : float
-        Step, s.
-
-    Returns
-    -------
-    F : ndarray, shape (6, 6)
-    Q : ndarray, shape (6, 6)
-    """
-    c, s = math.cos(x[IDX_PSI]), math.sin(x[IDX_PSI])
-    u, v = x[IDX_U], x[IDX_V]
-    A = np.zeros((N_STATE, N_STATE))
-    A[IDX_N, IDX_PSI] = -u * s - v * c
-    A[IDX_N, IDX_U] = c
-    A[IDX_N, IDX_V] = -s
-    A[IDX_E, IDX_PSI] = u * c - v * s
-    A[IDX_E, IDX_U] = s
-    A[IDX_E, IDX_V] = c
-    A[IDX_PSI, IDX_R] = 1.0
-    A[IDX_U:, IDX_U:] = J_nu
-    Adt = A * dt
-    AQ = A * qc_diag  # A @ diag(qc)
-    F = Adt + 0.5 * _mm(Adt, Adt)
-    Q = (AQ + AQ.T) * (0.5 * dt * dt) + _mm(AQ, A.T) * (dt**3 / 3.0)
-    for i in range(N_STATE):
-        F[i, i] += 1.0
-        Q[i, i] += qc_diag[i] * dt
-    return F, Q
-
-
 def _wrapped_residual(index: int) -> Callable[[NDArray, NDArray], NDArray]:
     """Residual ``a - b`` with component ``index`` (a heading) wrapped to [-pi, pi)."""
 
     def residual(a: NDArray, b: NDArray) -> NDArray:
         y = np.subtract(a, b)
-        y[index] = (y[index] + math.pi) % (2.0 * math.pi) - math.pi
+        y[index] = wrap(y[index])
         return y
 
     return residual
@@ -421,7 +202,7 @@ class NavigationEKF:
 
         self._kf = _Core()
         x = np.asarray(x0, float).reshape(N_STATE).copy()
-        x[IDX_PSI] = wrap_angle(x[IDX_PSI])
+        x[IDX_PSI] = wrap(x[IDX_PSI])
         self._kf.x = x
         P = np.asarray(P0, float)
         self._kf.P = np.diag(P) if P.shape == (N_STATE,) else P.reshape(N_STATE, N_STATE).copy()
@@ -462,7 +243,7 @@ class NavigationEKF:
             Chi-square distributed with 6 degrees of freedom for a consistent filter.
         """
         e = self._kf.x - np.asarray(x_true, float)
-        e[IDX_PSI] = wrap_angle(e[IDX_PSI])
+        e[IDX_PSI] = wrap(e[IDX_PSI])
         return float(e @ np.linalg.solve(self._kf.P, e))
 
     # -------------------------------------------------------------- prediction
@@ -488,8 +269,8 @@ class NavigationEKF:
             else self._jac_fn(nu, tau)
         )
         kf.F, kf.Q = transition_and_noise(x, np.asarray(J, float), self._qc_diag, dt)
-        x_next = self._step(x, _deriv(x, tau, self._accel_fn, a0), tau, dt, self._accel_fn)
-        x_next[IDX_PSI] = (x_next[IDX_PSI] + math.pi) % (2.0 * math.pi) - math.pi
+        x_next = self._step(x, derivative(x, tau, self._accel_fn, a0), tau, dt, self._accel_fn)
+        x_next[IDX_PSI] = wrap(x_next[IDX_PSI])
         kf.next_x = x_next
         kf.predict()
 
@@ -512,7 +293,7 @@ class NavigationEKF:
 
     def _finish_update(self) -> None:
         kf = self._kf
-        kf.x[IDX_PSI] = (kf.x[IDX_PSI] + math.pi) % (2.0 * math.pi) - math.pi
+        kf.x[IDX_PSI] = wrap(kf.x[IDX_PSI])
         y = kf.y
         self._last_nis = float(y @ kf.SI @ y)
 
@@ -598,4 +379,10 @@ class NavigationEKF:
         return True
 
 
-__all__ = ["INTEGRATORS", "NavigationEKF", "finite_difference_jacobian"]
+__all__ = [
+    "INTEGRATORS",
+    "NavigationEKF",
+    "finite_difference_jacobian",
+    "joseph_update",
+    "transition_and_noise",
+]

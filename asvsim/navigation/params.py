@@ -17,7 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from asvsim.config import as_vector, check_table, get_array, get_choice, get_float, show
 from asvsim.errors import ConfigError, ScenarioError
-from asvsim.navigation.ekf import INTEGRATORS, AccelFn, JacFn, NavigationEKF
+from asvsim.navigation.ekf import NavigationEKF
+from asvsim.navigation.process import INTEGRATORS, AccelFn, JacFn
 from asvsim.sensors.attitude import AttitudeSensorParams
 from asvsim.sensors.gnss import GNSSParams
 
