@@ -7,11 +7,12 @@ scenario schema (:mod:`asvsim.mission.schema`) assembles them, and the environme
 control design read the same defaults through :func:`defaults`.
 
 The readers below (:func:`check_table`, :func:`get_float`, :func:`get_int`, :func:`get_array`,
-:func:`get_vector`, :func:`get_interval`, :func:`get_choice`, :func:`get_list`) serve the tables
-that are parsed by their owners' ``from_config`` (the [world] sources, the sensors, the
-navigation filter). Each raises a one-line :class:`~asvsim.errors.ScenarioError` that names the
-key by its dotted path (``world.dipoles[1].moment_Am2``, ``sensors.magnetometer.hard_iron_nT``)
-and states the allowed range; values are printed as plain numbers, never as numpy reprs.
+:func:`get_vector`, :func:`get_interval`, :func:`get_choice`, :func:`get_bool`,
+:func:`get_list`) serve the tables that are parsed by their owners' ``from_config`` (the
+[world] sources, the sensors, the navigation filter). Each raises a one-line
+:class:`~asvsim.errors.ScenarioError` that names the key by its dotted path
+(``world.dipoles[1].moment_Am2``, ``sensors.magnetometer.hard_iron_nT``) and states the
+allowed range; values are printed as plain numbers, never as numpy reprs. :func:`as_scalar`,
 :func:`as_vector` and :func:`freeze` check the fields of the parameter dataclasses
 (:class:`~asvsim.errors.ConfigError`).
 """
@@ -269,6 +270,14 @@ def get_choice(cfg: Mapping[str, Any], key: str, where: str, default: str, choic
     return value
 
 
+def get_bool(cfg: Mapping[str, Any], key: str, where: str, default: bool) -> bool:
+    """A boolean ``cfg[key]`` (or ``default``)."""
+    value = cfg.get(key, default)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{where}.{key} = {show(value)}: expected true or false")
+    return value
+
+
 def get_list(cfg: Mapping[str, Any], key: str, where: str) -> list:
     """A list ``cfg[key]`` (empty when absent)."""
     v = cfg.get(key, [])
@@ -285,6 +294,14 @@ def freeze(value: Any, shape: tuple[int, ...], name: str) -> NDArray[np.float64]
         raise ConfigError(f"{name} must be finite with shape {tuple(shape)}, got {show(value)}")
     arr.setflags(write=False)
     return arr
+
+
+def as_scalar(value: Any, name: str, lo: float = 0.0, lo_open: bool = False) -> float:
+    """``value`` as a finite float ``>= lo`` (``> lo`` when ``lo_open``); ConfigError otherwise."""
+    v = float(value)
+    if not (math.isfinite(v) and (v > lo if lo_open else v >= lo)):
+        raise ConfigError(f"{name} must be finite and {'>' if lo_open else '>='} {lo:g}, got {show(value)}")
+    return v
 
 
 def as_vector(value: Any, size: int, name: str) -> NDArray[np.float64]:

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import check_table, get_list, get_vector, show
+from asvsim.config import check_table, get_bool, get_choice, get_list, get_vector, show
 from asvsim.errors import FieldModelError, ScenarioError
 from asvsim.field.diurnal import Diurnal
 from asvsim.field.kernels import as_points
@@ -342,12 +342,8 @@ class MagneticWorld:
             Unknown key, missing date, bad value; the message names ``where.key``.
         """
         cfg = check_table(cfg, where, WORLD_KEYS, ("date",))
-        model = cfg.get("model", "WMM2025")
-        if model not in MODELS:
-            raise ScenarioError(f"{where}.model = {show(model)} is unknown; allowed: {', '.join(MODELS)}")
-        extrap = cfg.get("allow_extrapolation", False)
-        if not isinstance(extrap, bool):
-            raise ScenarioError(f"{where}.allow_extrapolation must be true or false, got {show(extrap)}")
+        model = get_choice(cfg, "model", where, "WMM2025", MODELS)
+        extrap = get_bool(cfg, "allow_extrapolation", where, False)
         try:
             year = check_date(model, cfg["date"], extrap)
         except FieldModelError as exc:

@@ -33,6 +33,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import as_scalar
 from asvsim.errors import ConfigError
 from asvsim.frames import wrap
 from asvsim.navigation.algebra import joseph_update, transition_and_noise
@@ -164,8 +165,7 @@ class NavigationEKF:
         antenna_offset_m: ArrayLike = (0.0, 0.0, 0.0),
         integrator: str = "heun",
     ) -> None:
-        if not (np.isfinite(dt_s) and dt_s > 0.0):
-            raise ConfigError(f"dt_s must be finite and > 0, got {dt_s}")
+        dt_s = as_scalar(dt_s, "dt_s", lo_open=True)
         if integrator not in INTEGRATORS:
             raise ConfigError(f"integrator {integrator!r} unknown; choose one of {list(INTEGRATORS)}")
         self._accel_fn = accel_fn

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import as_vector, check_table, get_array, get_choice, get_float, show
-from asvsim.errors import ConfigError, ScenarioError
+from asvsim.config import as_vector, check_table, get_array, get_bool, get_choice, get_float
+from asvsim.errors import ConfigError
 from asvsim.navigation.ekf import NavigationEKF
 from asvsim.navigation.process import INTEGRATORS, AccelFn, JacFn
 from asvsim.sensors.attitude import AttitudeSensorParams
@@ -153,9 +153,7 @@ class NavigationParams:
             Unknown key, wrong type or out-of-range value.
         """
         check_table(cfg, section, CONFIG_KEYS)
-        enabled = cfg.get("enabled", True)
-        if not isinstance(enabled, bool):
-            raise ScenarioError(f"{section}.enabled: {show(enabled)} must be true or false")
+        enabled = get_bool(cfg, "enabled", section, True)
         gnss = gnss if gnss is not None else GNSSParams(noise_m=(0.5, 0.5))
         head_default = float(attitude.noise_deg[2]) if attitude is not None else 0.05
         # a filter that believes a noise-free sensor is brittle: floor the assumed noises

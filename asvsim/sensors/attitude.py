@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import as_vector, check_table, get_array, get_float
+from asvsim.config import as_scalar, as_vector, check_table, get_array, get_float
 from asvsim.errors import ConfigError, ScenarioError
 from asvsim.frames import wrap_angle
 from asvsim.sensors._noise import random_walk
@@ -58,10 +58,7 @@ class AttitudeSensorParams:
     bias_drift_deg_rtHz: NDArray[np.float64] = (0.0, 0.0, 0.0)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
-        rate = float(self.rate_Hz)
-        if not (np.isfinite(rate) and rate > 0.0):
-            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
-        object.__setattr__(self, "rate_Hz", rate)
+        object.__setattr__(self, "rate_Hz", as_scalar(self.rate_Hz, "rate_Hz", lo_open=True))
         for name in ("noise_deg", "bias_deg", "bias_drift_deg_rtHz"):
             object.__setattr__(self, name, as_vector(getattr(self, name), 3, name))
         for name in ("noise_deg", "bias_drift_deg_rtHz"):

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import as_vector, check_table, get_array, get_float
+from asvsim.config import as_scalar, as_vector, check_table, get_array, get_float
 from asvsim.errors import ConfigError
 
 DEFAULT_RATE_HZ = 10.0
@@ -73,14 +73,8 @@ class GNSSParams:
         if np.any(self.noise_m < 0.0):
             raise ConfigError("noise_m must be >= 0")
         for name in ("dropout_rate_per_s", "dropout_duration_s", "correlation_time_s"):
-            value = float(getattr(self, name))
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"{name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, name, value)
-        rate = float(self.rate_Hz)
-        if not (np.isfinite(rate) and rate > 0.0):
-            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
-        object.__setattr__(self, "rate_Hz", rate)
+            object.__setattr__(self, name, as_scalar(getattr(self, name), name))
+        object.__setattr__(self, "rate_Hz", as_scalar(self.rate_Hz, "rate_Hz", lo_open=True))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe dict (the ``gnss`` entry of truth.json)."""

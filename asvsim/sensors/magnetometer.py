@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import freeze
+from asvsim.config import as_scalar, freeze
 from asvsim.errors import ConfigError
 from asvsim.frames import euler_to_dcm, rotation_from_vector
 from asvsim.sensors._noise import random_walk, white_std_from_density
@@ -96,14 +96,8 @@ class MagnetometerParams:
         ):
             object.__setattr__(self, name, freeze(getattr(self, name), shape, name))
         for name in ("noise_density_nT_rtHz", "bias_drift_nT_rtHz", "quantisation_nT"):
-            value = float(getattr(self, name))
-            if not (np.isfinite(value) and value >= 0.0):
-                raise ConfigError(f"{name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, name, value)
-        rate = float(self.rate_Hz)
-        if not (np.isfinite(rate) and rate > 0.0):
-            raise ConfigError(f"rate_Hz must be finite and > 0, got {rate}")
-        object.__setattr__(self, "rate_Hz", rate)
+            object.__setattr__(self, name, as_scalar(getattr(self, name), name))
+        object.__setattr__(self, "rate_Hz", as_scalar(self.rate_Hz, "rate_Hz", lo_open=True))
         if not np.all(np.linalg.eigvalsh(0.5 * (self.soft_iron + self.soft_iron.T)) > 0.0):
             raise ConfigError("soft_iron must be positive definite")
 
