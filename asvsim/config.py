@@ -7,14 +7,13 @@ scenario schema (:mod:`asvsim.mission.schema`) assembles them, and the environme
 control design read the same defaults through :func:`defaults`.
 
 The readers below (:func:`check_table`, :func:`get_float`, :func:`get_int`, :func:`get_array`,
-:func:`get_vector`, :func:`get_interval`, :func:`get_choice`, :func:`get_bool`,
-:func:`get_list`) serve the tables that are parsed by their owners' ``from_config`` (the
-[world] sources, the sensors, the navigation filter). Each raises a one-line
-:class:`~asvsim.errors.ScenarioError` that names the key by its dotted path
-(``world.dipoles[1].moment_Am2``, ``sensors.magnetometer.hard_iron_nT``) and states the
-allowed range; values are printed as plain numbers, never as numpy reprs. :func:`as_scalar`,
-:func:`as_vector` and :func:`freeze` check the fields of the parameter dataclasses
-(:class:`~asvsim.errors.ConfigError`).
+:func:`get_interval`, :func:`get_choice`, :func:`get_bool`, :func:`get_list`) serve the tables
+that are parsed by their owners' ``from_config`` (the [world] sources, the sensors, the
+navigation filter). Each raises a one-line :class:`~asvsim.errors.ScenarioError` that names
+the key by its dotted path (``world.dipoles[1].moment_Am2``,
+``sensors.magnetometer.hard_iron_nT``) and states the allowed range; values are printed as
+plain numbers, never as numpy reprs. :func:`as_scalar`, :func:`as_vector` and :func:`freeze`
+check the fields of the parameter dataclasses (:class:`~asvsim.errors.ConfigError`).
 """
 
 from __future__ import annotations
@@ -232,13 +231,6 @@ def get_float(
     return float(get_array(cfg, key, where, (), default, lo, hi, lo_open))
 
 
-def get_vector(
-    cfg: Mapping[str, Any], key: str, where: str, n: int, default: Iterable[float] | None = None
-) -> NDArray[np.float64]:
-    """A list of ``n`` finite numbers ``cfg[key]`` (or ``default``; None makes it required)."""
-    return get_array(cfg, key, where, (n,), None if default is None else tuple(default))
-
-
 def get_int(
     cfg: Mapping[str, Any], key: str, where: str, default: int | None = None, lo: int = 0, hi: int = 2**63 - 1
 ) -> int | None:
@@ -255,7 +247,7 @@ def get_int(
 
 def get_interval(cfg: Mapping[str, Any], key: str, where: str) -> tuple[float, float]:
     """A required list ``[a, b]`` of finite numbers with ``a < b``."""
-    a, b = get_vector(cfg, key, where, 2)
+    a, b = get_array(cfg, key, where, (2,))
     if not a < b:
         raise ScenarioError(f"{where}.{key} = [{a:g}, {b:g}]: must be increasing")
     return float(a), float(b)

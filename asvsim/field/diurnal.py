@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import check_table, get_float, get_int, get_vector, show
+from asvsim.config import check_table, get_array, get_float, get_int, show
 from asvsim.errors import FieldModelError, ScenarioError
 
 #: One solar day in seconds.
@@ -207,7 +207,7 @@ class Diurnal:
 
 
 def _direction(cfg: Mapping, where: str) -> NDArray[np.float64]:
-    d = get_vector(cfg, "direction_ned", where, 3, (1.0, 0.0, 0.0))
+    d = get_array(cfg, "direction_ned", where, (3,), (1.0, 0.0, 0.0))
     if not np.linalg.norm(d) > 0.0:
         raise ScenarioError(f"{where}.direction_ned must not be the zero vector")
     return d

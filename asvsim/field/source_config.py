@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
-from asvsim.config import check_table, get_float, get_int, get_interval, get_vector, show
+from asvsim.config import check_table, get_array, get_float, get_int, get_interval, show
 from asvsim.errors import ScenarioError
 
 #: Keys of a dipole table (besides ``type``); all required.
@@ -45,7 +45,7 @@ def dipole_args(cfg: Mapping, where: str, kind: str = "dipole") -> dict[str, Any
     """``position_m`` and ``moment_Am2`` (3 numbers each) of a dipole table."""
     cfg = check_table(cfg, where, ("type", *DIPOLE_KEYS), DIPOLE_KEYS)
     check_type(cfg, kind, where)
-    return {key: get_vector(cfg, key, where, 3) for key in DIPOLE_KEYS}
+    return {key: get_array(cfg, key, where, (3,)) for key in DIPOLE_KEYS}
 
 
 def prism_args(cfg: Mapping, where: str, kind: str = "prism") -> dict[str, Any]:
@@ -53,7 +53,7 @@ def prism_args(cfg: Mapping, where: str, kind: str = "prism") -> dict[str, Any]:
     cfg = check_table(cfg, where, ("type", *PRISM_KEYS), PRISM_KEYS)
     check_type(cfg, kind, where)
     args: dict[str, Any] = {key: get_interval(cfg, key, where) for key in PRISM_KEYS[:3]}
-    args["magnetization_Am"] = get_vector(cfg, "magnetization_Am", where, 3)
+    args["magnetization_Am"] = get_array(cfg, "magnetization_Am", where, (3,))
     return args
 
 

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.config import check_table, get_bool, get_choice, get_list, get_vector, show
+from asvsim.config import check_table, get_array, get_bool, get_choice, get_list, show
 from asvsim.errors import FieldModelError, ScenarioError
 from asvsim.field.diurnal import Diurnal
 from asvsim.field.kernels import as_points
@@ -348,7 +348,7 @@ class MagneticWorld:
             year = check_date(model, cfg["date"], extrap)
         except FieldModelError as exc:
             raise ScenarioError(f"{where}.date: {exc}") from None
-        core = get_vector(cfg, "core_ned_nT", where, 3) if "core_ned_nT" in cfg else None
+        core = get_array(cfg, "core_ned_nT", where, (3,)) if "core_ned_nT" in cfg else None
         rng = rng if rng is not None else np.random.default_rng()
         sources: list = []
         for i, item in enumerate(get_list(cfg, "dipoles", where)):
