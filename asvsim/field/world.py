@@ -27,11 +27,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from asvsim.config import check_table, get_array, get_bool, get_choice, get_list, show
 from asvsim.errors import FieldModelError, ScenarioError
-from asvsim.field._config import check_table, get_list, get_vector
 from asvsim.field.diurnal import Diurnal
+from asvsim.field.kernels import as_points
 from asvsim.field.reference import MODELS, check_date, reference_field
-from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet, _as_points
+from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet
 from asvsim.frames import field_elements
 from asvsim.geo import GRID_DIMS, LocalFrame, UTMProjection, cf_crs_variable, cf_grid_coords
 from asvsim.io import write_netcdf
@@ -108,7 +109,7 @@ class MagneticWorld:
         if core_ned_nT is not None:
             c = np.asarray(core_ned_nT, float).reshape(-1)
             if c.shape != (3,) or not np.all(np.isfinite(c)):
-                raise FieldModelError(f"core_ned_nT must be 3 finite numbers, got {core_ned_nT!r}")
+                raise FieldModelError(f"core_ned_nT must be 3 finite numbers, got {show(core_ned_nT)}")
             self.core_ned = c
             self.core_gradient = np.zeros((3, 3))
             self.core_from_model = False
@@ -134,7 +135,7 @@ class MagneticWorld:
     # ------------------------------------------------------------------ evaluation
     def core_field_ned(self, points_m: ArrayLike) -> NDArray[np.float64]:
         """First-order core field (n, 3) NED nT at local points (n, 3) m."""
-        p = _as_points(points_m)
+        p = as_points(points_m)
         return self.core_ned + p @ self.core_gradient.T
 
     def anomaly_ned(self, points_m: ArrayLike) -> NDArray[np.float64]:
@@ -163,7 +164,7 @@ class MagneticWorld:
         ndarray, shape (n, 3)
             ``core + anomaly (+ diurnal)`` in NED nT.
         """
-        p = _as_points(points_m)
+        p = as_points(points_m)
         out = self.core_field_ned(p) + self.anomaly_ned(p)
         if time_s is not None and self.diurnal is not None:
             t = np.asarray(time_s, float).reshape(-1)
@@ -179,7 +180,7 @@ class MagneticWorld:
 
         Columns ``time_s, diurnal_n_nT, diurnal_e_nT, diurnal_d_nT, mag_n_nT, mag_e_nT,
         mag_d_nT, F_nT`` (the variation is zero without a diurnal model). Write it beside
-        the log with :func:`asvsim.mission.surveylog.write_table` (e.g. ``base_station.csv``).
+        the log with :func:`asvsim.data.write_table` (e.g. ``base_station.csv``).
         """
         static = self.field_ned(np.asarray(position_m, float).reshape(1, 3))[0]
         diurnal = self.diurnal if self.diurnal is not None else Diurnal(0.0, seed=0)
@@ -220,7 +221,7 @@ class MagneticWorld:
         if e.size == 0 or n.size == 0 or not (np.all(np.isfinite(e)) and np.all(np.isfinite(n))):
             raise FieldModelError("truth grid easting_m and northing_m must be finite and non-empty")
         if not math.isfinite(float(depth_m)):
-            raise FieldModelError(f"truth grid depth_m must be finite, got {depth_m!r}")
+            raise FieldModelError(f"truth grid depth_m must be finite, got {show(depth_m)}")
         ee, nn = np.meshgrid(e, n)
         lat, lon = utm.inverse(ee.ravel(), nn.ravel())
         north, east = self.frame.to_ned(lat, lon, self.frame.h0_m - float(depth_m))
@@ -341,17 +342,13 @@ class MagneticWorld:
             Unknown key, missing date, bad value; the message names ``where.key``.
         """
         cfg = check_table(cfg, where, WORLD_KEYS, ("date",))
-        model = cfg.get("model", "WMM2025")
-        if model not in MODELS:
-            raise ScenarioError(f"{where}.model = {model!r} is unknown; allowed: {', '.join(MODELS)}")
-        extrap = cfg.get("allow_extrapolation", False)
-        if not isinstance(extrap, bool):
-            raise ScenarioError(f"{where}.allow_extrapolation must be true or false, got {extrap!r}")
+        model = get_choice(cfg, "model", where, "WMM2025", MODELS)
+        extrap = get_bool(cfg, "allow_extrapolation", where, False)
         try:
             year = check_date(model, cfg["date"], extrap)
         except FieldModelError as exc:
             raise ScenarioError(f"{where}.date: {exc}") from None
-        core = get_vector(cfg, "core_ned_nT", where, 3) if "core_ned_nT" in cfg else None
+        core = get_array(cfg, "core_ned_nT", where, (3,)) if "core_ned_nT" in cfg else None
         rng = rng if rng is not None else np.random.default_rng()
         sources: list = []
         for i, item in enumerate(get_list(cfg, "dipoles", where)):
