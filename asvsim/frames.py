@@ -1,6 +1,6 @@
 """Rotations and frame helpers.
 
-Conventions (ARCHITECTURE.md): navigation frame NED, body frame FRD, attitude as ZYX Euler
+Conventions (docs/architecture.md): navigation frame NED, body frame FRD, attitude as ZYX Euler
 angles (roll phi, pitch theta, yaw psi) with ``R_nb = Rz(psi) @ Ry(theta) @ Rx(phi)`` mapping
 body vectors to NED. All angles are radians. Functions accept scalars or arrays and
 broadcast over leading axes; rotation matrices have shape ``(..., 3, 3)``.

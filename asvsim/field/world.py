@@ -211,7 +211,7 @@ class MagneticWorld:
             On dims ``(northing_m, easting_m)``: ``F_nT``, ``D_deg``, ``I_deg`` of the total
             static field (core + anomaly, no diurnal), ``anomaly_nT`` = F(total) - F(core),
             the scalar anomaly a survey sees, and the vector ``mag_n_nT``, ``mag_e_nT``,
-            ``mag_d_nT``; 2-D ``lat``/``lon`` coordinates; a ``crs`` variable with the UTM CRS
+            ``mag_d_nT``; 2-D ``lat_deg``/``lon_deg`` coordinates (degrees, as in maps); a ``crs`` variable with the UTM CRS
             in CF form, referenced by every data variable's ``grid_mapping``.
         """
         import xarray as xr
@@ -252,12 +252,12 @@ class MagneticWorld:
             },
             coords={
                 **cf_grid_coords(e, n),
-                "lat": (
+                "lat_deg": (
                     dims,
                     lat.reshape(shape),
                     {"units": "degrees_north", "standard_name": "latitude"},
                 ),
-                "lon": (
+                "lon_deg": (
                     dims,
                     lon.reshape(shape),
                     {"units": "degrees_east", "standard_name": "longitude"},

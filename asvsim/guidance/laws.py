@@ -1,4 +1,4 @@
-"""Heading guidance laws and the waypoint switching rule (METHODS.md, "Guidance").
+"""Heading guidance laws and the waypoint switching rule (docs/guidance.md).
 
 Notation: previous waypoint p = (x_p, y_p), target t = (x_t, y_t), vessel c = (x_c, y_c), all in
 local north/east metres; heading psi_c clockwise from north.

@@ -1,4 +1,4 @@
-"""Three-axis fluxgate magnetometer with the platform distortion model of METHODS.md.
+"""Three-axis fluxgate magnetometer with the platform distortion model of docs/sensors.md.
 
 Forward model (one row per sample, body axes of the attitude sensor):
 

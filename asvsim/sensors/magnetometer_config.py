@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from asvsim.config import check_table, get_array, get_choice, get_float, get_int, show
 from asvsim.errors import ScenarioError
 
-# Defaults of the scenario table (METHODS.md, "Magnetometer distortion model").
+# Defaults of the scenario table (docs/sensors.md, "Magnetometer").
 DEFAULT_HARD_IRON_RANGE_NT = (1600.0, 2600.0)  # per-axis magnitude, uniform, random sign
 DEFAULT_SOFT_IRON_AXIS_SPREAD = 0.005  # ellipsoid semi-axes within 0.5 % of each other
 DEFAULT_MISALIGNMENT_STD_DEG = (1.72, 1.72, 2.86)  # 0.03 rad roll/pitch, 0.05 rad yaw
