@@ -1,12 +1,16 @@
 """Mapping: georeferencing, gridding (GP and baselines), map products, evaluation.
 
-``GRIDDERS`` maps a method name to a gridder class; every gridder has
-``fit(xy, values) -> self`` and ``predict(xy, return_std=False)`` (positions in metres,
-shape (n, 2)); the baselines return a NaN std.
+``GRIDDERS`` maps a method name to a gridder class. Every gridder is a scikit-learn
+estimator with verde's interface (:mod:`asvsim.mapping.base`):
+``fit(coordinates, data, weights=None, effects=None) -> self``,
+``predict(coordinates, return_std=False)``, ``grid(region, spacing, shape)`` (an
+xarray Dataset) and ``score(coordinates, data)`` (R^2); ``coordinates`` is a tuple
+``(easting_m, northing_m)`` or an (n, 2) array in metres; the baselines return a NaN std.
 """
 
 from __future__ import annotations
 
+from asvsim.mapping.base import BaseGridder
 from asvsim.mapping.baselines import LinearGridder, SplineGridder
 from asvsim.mapping.evaluate import cross_validate, evaluate_map
 from asvsim.mapping.georef import fdi_from_ned, georeference, grid_convergence_deg
@@ -24,6 +28,7 @@ GRIDDERS = {"gp": GPGridder, "linear": LinearGridder, "spline": SplineGridder}
 
 __all__ = [
     "GRIDDERS",
+    "BaseGridder",
     "GPGridder",
     "LinearGridder",
     "SplineGridder",

@@ -1,22 +1,41 @@
 """Baseline gridders beside the GP: linear (Delaunay) interpolation and a thin-plate spline.
 
-Both follow the gridder interface of :class:`asvsim.mapping.gp.GPGridder`
-(``fit(xy, values) -> self``, ``predict(xy, return_std=False)``) but have no error model:
-with ``return_std=True`` they return a standard deviation of NaN everywhere.
+Both follow the gridder interface of :mod:`asvsim.mapping.base` (``fit(coordinates, data,
+weights=None, effects=None) -> self``, ``predict(coordinates, return_std=False)``,
+``grid``, ``score``) but have no error model: with ``return_std=True`` they return a
+standard deviation of NaN everywhere.
 
 Samples at (numerically) identical positions are averaged before either fit, since both
 interpolants need distinct nodes.
+
+Effects
+-------
+With ``effects`` (design ``H``, model ``data = f(x) + H beta + noise``) both estimate
+``beta`` jointly with a smooth field by a *partial thin-plate spline* (Wahba): ``f`` a
+thin-plate spline with a linear polynomial, ``beta`` unpenalised but for a tiny ridge
+(``EFFECTS_RIDGE``, which resolves the common constant of per-track offsets, confounded with
+the field's own level, to zero). The spline's roughness penalty is what separates them: a
+heading or per-track error makes the field rough where tracks cross, so it goes to
+``H beta``. The fit uses samples averaged in cells (rows of ``H`` averaged alike, exact for
+the linear model) until at most ``GLOBAL_SPLINE_MAX`` remain, and the spline's
+``smoothing`` (0, interpolation, for the linear gridder or when the smoothing is chosen).
+The gridder is then fitted as usual to ``data - H beta``; ``effects_coef_`` holds
+``beta``. The GP instead models the effects as random effects (see
+:mod:`asvsim.mapping.effects`).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 from scipy.interpolate import LinearNDInterpolator, RBFInterpolator
+from scipy.linalg import LinAlgError, solve
 from scipy.spatial import QhullError
+from scipy.spatial.distance import cdist
 
 from asvsim.errors import MappingError
-from asvsim.mapping.gp import _check_xy, check_samples, thin_by_cells
+from asvsim.mapping.base import BaseGridder, param_number, thin_by_cells
+from asvsim.mapping.effects import Effects
 
 #: Positions closer than this are merged (metres).
 DUPLICATE_TOLERANCE_M = 1e-3
@@ -30,49 +49,100 @@ GLOBAL_SPLINE_MAX = 2000
 SPLINE_NEIGHBORS = 64
 # growth factor of the thinning cell while too many samples remain for a global spline
 THIN_GROWTH = 1.25
+#: Ridge on the effect coefficients of the partial spline (scaled units; see the module doc).
+EFFECTS_RIDGE = 1e-6
 
 
-def _dedupe(xy: NDArray, v: NDArray) -> tuple[NDArray, NDArray]:
-    xy_c, v_c, _cnt = thin_by_cells(xy, v, DUPLICATE_TOLERANCE_M)
-    return xy_c, v_c
+def _dedupe(xy: NDArray, v: NDArray, H: NDArray | None = None) -> tuple[NDArray, ...]:
+    if H is None:
+        xy_c, v_c, _cnt = thin_by_cells(xy, v, DUPLICATE_TOLERANCE_M)
+        return xy_c, v_c
+    xy_c, v_c, _cnt, H_c = thin_by_cells(xy, v, DUPLICATE_TOLERANCE_M, H)
+    return xy_c, v_c, H_c
 
 
-class _Baseline:
-    _PARAMS: tuple[str, ...] = ()
+def _thin_to(xy: NDArray, v: NDArray, n_max: int, H: NDArray | None = None) -> tuple[NDArray, ...]:
+    """Average in square cells, the cell growing by ``THIN_GROWTH`` until at most ``n_max``
+    remain; returns the positions, values, the cell side (0 when none was needed) and, with
+    ``H``, its averaged rows."""
+    if v.size <= n_max:
+        return (xy, v, 0.0) if H is None else (xy, v, 0.0, H)
+    cell = float(np.ptp(xy, axis=0).max()) / np.sqrt(n_max)
+    while True:
+        out = thin_by_cells(xy, v, cell, H)
+        if out[1].size <= n_max:
+            break
+        cell *= THIN_GROWTH
+    return (out[0], out[1], cell) if H is None else (out[0], out[1], cell, out[3])
 
-    def get_params(self) -> dict:
-        """Constructor parameters (cheap, scikit-learn style)."""
-        return {k: getattr(self, k) for k in self._PARAMS}
 
-    def _with_std(self, mean: NDArray, return_std: bool):
-        return (mean, np.full(mean.shape, np.nan)) if return_std else mean
+def _tps(r: NDArray) -> NDArray:
+    """The thin-plate kernel ``r^2 log r`` (scipy's ``thin_plate_spline``)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(r > 0, r * r * np.log(np.where(r > 0, r, 1.0)), 0.0)
+
+
+def partial_spline_effects(xy: NDArray, v: NDArray, H: NDArray, smoothing: float = 0.0) -> NDArray:
+    """Effect coefficients ``beta`` of ``v = f(x) + H beta + e`` with ``f`` a thin-plate
+    spline (see the module doc).
+
+    Solves ``(Phi + smoothing I) c + P a + H beta = v``, ``P^T c = 0``,
+    ``H^T c = EFFECTS_RIDGE beta`` on at most ``GLOBAL_SPLINE_MAX`` cell averages
+    (coordinates scaled by the extent, ``P = [1, x, y]``).
+    """
+    X, y, _cell, Hc = _thin_to(xy, v, GLOBAL_SPLINE_MAX, H)
+    Z = (X - X.mean(0)) / float(np.ptp(X, axis=0).max())
+    n, p = y.size, Hc.shape[1]
+    P = np.column_stack([np.ones(n), Z])
+    A = np.zeros((n + 3 + p, n + 3 + p))
+    A[:n, :n] = _tps(cdist(Z, Z))
+    A[np.arange(n), np.arange(n)] += smoothing
+    A[:n, n : n + 3], A[n : n + 3, :n] = P, P.T
+    A[:n, n + 3 :], A[n + 3 :, :n] = Hc, Hc.T
+    A[n + 3 :, n + 3 :] = -EFFECTS_RIDGE * np.eye(p)
+    try:
+        sol = solve(A, np.concatenate([y, np.zeros(3 + p)]), assume_a="sym", check_finite=False)
+    except (LinAlgError, ValueError) as exc:
+        raise MappingError(f"the effects could not be estimated with the field: {exc}") from None
+    return sol[n + 3 :]
+
+
+class _Baseline(BaseGridder):
+    def _remove_effects(self, xy: NDArray, v: NDArray, effects: Effects | None, smoothing: float):
+        """Deduplicated samples with the estimated effects subtracted (see the module doc)."""
+        if effects is None:
+            self.effects_coef_ = np.zeros(0)
+            return _dedupe(xy, v)
+        xy, v, H = _dedupe(xy, v, effects.design)
+        self.effects_coef_ = partial_spline_effects(xy, v, H, smoothing)
+        return xy, v - H @ self.effects_coef_
+
+    @staticmethod
+    def _with_std(mean: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
+        return mean, (np.full(mean.shape, np.nan) if return_std else None)
 
 
 class LinearGridder(_Baseline):
     """Piecewise-linear interpolation on the Delaunay triangulation (scipy ``griddata``).
 
-    Outside the convex hull of the samples the prediction is NaN; ``std`` is NaN.
+    Outside the convex hull of the samples the prediction is NaN; ``std`` is NaN. It has no
+    parameters. With ``effects`` the interpolated data are those minus the effects estimated
+    by the partial thin-plate spline with smoothing 0 (see the module doc).
     """
 
-    _PARAMS = ()
-
-    def fit(self, xy: ArrayLike, values: ArrayLike) -> LinearGridder:
-        """Triangulate the samples; see :meth:`GPGridder.fit` for the arguments."""
-        xy, v = check_samples(xy, values, 3)
-        xy, v = _dedupe(xy, v)
+    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+        """Triangulate the samples (see :meth:`BaseGridder.fit`)."""
+        xy, v = self._remove_effects(xy, v, effects, 0.0)
         self.origin_ = xy.mean(0)
         try:
             self._interp = LinearNDInterpolator(xy - self.origin_, v)
         except QhullError:
             raise MappingError("linear gridding needs samples that are not all on one line") from None
         self.n_train_ = int(v.size)
-        return self
 
-    def predict(self, xy: ArrayLike, return_std: bool = False):
+    def _predict(self, xy: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
         """Interpolated values (NaN outside the hull); std NaN when asked."""
-        if not hasattr(self, "_interp"):
-            raise MappingError("LinearGridder.predict called before fit")
-        return self._with_std(np.asarray(self._interp(_check_xy(xy) - self.origin_), float), return_std)
+        return self._with_std(np.asarray(self._interp(xy - self.origin_), float), return_std)
 
     def frozen(self) -> LinearGridder:
         """An unfitted copy (the linear gridder learns nothing)."""
@@ -97,9 +167,11 @@ class SplineGridder(_Baseline):
         and ``SPLINE_NEIGHBORS`` neighbours above.
     rng : numpy.random.Generator, int or None
         Randomness of the smoothing choice; None is seed 0.
-    """
 
-    _PARAMS = ("smoothing", "neighbors", "rng")
+    With ``effects`` the spline is fitted to the data minus the effects estimated by the
+    partial thin-plate spline with ``smoothing`` (0 when it is chosen; see the module doc),
+    and a chosen smoothing is chosen on those corrected data.
+    """
 
     def __init__(
         self,
@@ -144,25 +216,30 @@ class SplineGridder(_Baseline):
                 best, best_err = s, err
         return float(best)
 
-    def fit(self, xy: ArrayLike, values: ArrayLike) -> SplineGridder:
-        """Fit the spline; see :meth:`GPGridder.fit` for the arguments.
+    def _validate_params(self) -> None:
+        o = "SplineGridder"
+        if self.smoothing is not None:
+            param_number(o, "smoothing", self.smoothing, 0.0)
+        if self.neighbors is not None:
+            param_number(o, "neighbors", self.neighbors, 1, integer=True)
+        r = self.rng
+        if r is not None and (
+            isinstance(r, bool) or not isinstance(r, (np.random.Generator, int, np.integer))
+        ):
+            raise MappingError(f"{o}: rng={r!r} must be None, an integer seed or a numpy Generator")
+
+    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+        """Fit the spline (see :meth:`BaseGridder.fit`).
 
         Dense track data are first averaged in square cells, the cell doubling until at most
         ``GLOBAL_SPLINE_MAX`` remain (unless ``neighbors`` is given): a local spline whose
         neighbourhood is a run of nearly collinear samples along one line is ill-conditioned
         across the line and overshoots wildly between lines.
         """
-        xy, v = check_samples(xy, values, 3)
-        xy, v = _dedupe(xy, v)
+        xy, v = self._remove_effects(xy, v, effects, 0.0 if self.smoothing is None else float(self.smoothing))
         self.cell_m_ = 0.0
-        if self.neighbors is None and v.size > GLOBAL_SPLINE_MAX:
-            cell = float(np.ptp(xy, axis=0).max()) / np.sqrt(GLOBAL_SPLINE_MAX)
-            while True:
-                xy_c, v_c, _ = thin_by_cells(xy, v, cell)
-                if v_c.size <= GLOBAL_SPLINE_MAX:
-                    break
-                cell *= THIN_GROWTH
-            xy, v, self.cell_m_ = xy_c, v_c, cell
+        if self.neighbors is None:
+            xy, v, self.cell_m_ = _thin_to(xy, v, GLOBAL_SPLINE_MAX)
         self.origin_ = xy.mean(0)
         self._scale = float(np.ptp(xy, axis=0).max())
         X = (xy - self.origin_) / self._scale
@@ -171,13 +248,10 @@ class SplineGridder(_Baseline):
         self.smoothing_ = self._choose_smoothing(X, v) if self.smoothing is None else float(self.smoothing)
         self._interp = self._make(X, v, self.smoothing_)
         self.n_train_ = int(v.size)
-        return self
 
-    def predict(self, xy: ArrayLike, return_std: bool = False):
+    def _predict(self, xy: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
         """Spline values; std NaN when asked."""
-        if not hasattr(self, "_interp"):
-            raise MappingError("SplineGridder.predict called before fit")
-        X = (_check_xy(xy) - self.origin_) / self._scale
+        X = (xy - self.origin_) / self._scale
         return self._with_std(np.asarray(self._interp(X), float), return_std)
 
     def frozen(self) -> SplineGridder:

@@ -96,3 +96,28 @@ def heading_effects(heading_deg: ArrayLike, track: ArrayLike, harmonics: int = H
             groups += [j, j]
     names = ("constant", *(f"heading_{j}" for j in range(1, harmonics + 1)))
     return Effects(np.column_stack(cols), np.asarray(groups, int), names)
+
+
+def as_effects(effects: Effects | ArrayLike | None, n_samples: int) -> Effects | None:
+    """The effects argument of a gridder's ``fit`` as an :class:`Effects` (or None).
+
+    An :class:`Effects` is taken as is; a plain (n, p) design matrix becomes one variance
+    group named "effects" (a 1-D array is one column); None or zero columns is no effects.
+
+    Raises
+    ------
+    MappingError
+        When the design does not have one row per sample (or is not finite).
+    """
+    if effects is None:
+        return None
+    if not isinstance(effects, Effects):
+        H = np.asarray(effects, float)
+        if H.ndim == 1:
+            H = H[:, None]
+        if H.ndim != 2:
+            raise MappingError(f"effects must be an Effects or an (n, p) design matrix, got shape {H.shape}")
+        effects = Effects(H, np.zeros(H.shape[1], int), ("effects",) if H.shape[1] else ())
+    if effects.design.shape[0] != n_samples:
+        raise MappingError(f"effects have {effects.design.shape[0]} rows for {n_samples} samples")
+    return effects if effects.n_groups else None

@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.stats import norm
 
 from asvsim.errors import MappingError
+from asvsim.mapping.effects import as_effects
 from asvsim.mapping.grid import distance_to_track, grid_points, survey_lines
 
 #: Posterior-interval levels and their normal quantiles.
@@ -283,8 +284,9 @@ def cross_validate(
         Unit suffix of the error keys.
     max_samples : int
         Above this many samples every k-th sample is used (keeps the lines, thins along them).
-    effects : asvsim.mapping.effects.Effects or None
-        The random effects the gridder was fitted with (GP only), one row per sample.
+    effects : asvsim.mapping.effects.Effects, array (n, p) or None
+        The effects the gridder was fitted with, one row per sample (the GP refuses to
+        cross-validate without the effects it learned).
 
     Returns
     -------
@@ -302,10 +304,12 @@ def cross_validate(
             "cross_validate: the gridder was fitted with random effects "
             f"({', '.join(fitted_effects)}); pass the same effects= (one row per sample)"
         )
-    if effects is not None and effects.design.shape[0] != y.size:
+    if effects is not None and np.shape(getattr(effects, "design", effects))[0] != y.size:
         raise MappingError(
-            f"cross_validate: effects have {effects.design.shape[0]} rows for {y.size} samples"
+            f"cross_validate: effects have {np.shape(getattr(effects, 'design', effects))[0]} rows "
+            f"for {y.size} samples"
         )
+    effects = as_effects(effects, y.size)
     stride = max(1, int(np.ceil(y.size / max_samples)))
     xy, y, seg = xy[::stride], y[::stride], seg[::stride]
     effects = None if effects is None else effects.take(np.arange(0, effects.design.shape[0], stride))
