@@ -116,10 +116,60 @@ def test_bad_params_raise_at_the_start_of_fit(name, kw, param, monkeypatch):
     assert "\n" not in str(info.value)
 
 
-def test_weights_in_fit_are_refused_with_a_message():
+def test_fewest_samples():
+    coords, data = scattered(9)
+    with pytest.raises(MappingError, match="at least 10 samples"):
+        GRIDDERS["gp"]().fit(coords, data)
+    with pytest.raises(MappingError, match="at least 3 samples"):
+        GRIDDERS["linear"]().fit(np.array([[0.0, 0.0], [1.0, 1.0]]), [1.0, 2.0])
+
+
+@pytest.mark.parametrize("name", sorted(GRIDDERS))
+def test_uniform_weights_change_nothing(name):
+    coords, data = scattered(200, seed=3, noise=0.5)
+    q = (np.linspace(20, 180, 9), np.linspace(20, 130, 9))
+    m0, s0 = GRIDDERS[name](**FAST[name]).fit(coords, data).predict(q, return_std=True)
+    m1, s1 = GRIDDERS[name](**FAST[name]).fit(coords, data, np.full(200, 3.0)).predict(q, return_std=True)
+    np.testing.assert_allclose(m1, m0, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(s1, s0, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize(("name", "kw"), [("gp", FAST["gp"]), ("spline", {"smoothing": 1e-3, "rng": 0})])
+def test_weights_discount_bad_samples(name, kw):
+    rng = np.random.default_rng(4)
+    (e, n), data = scattered(400, seed=4, noise=0.3)
+    bad = rng.choice(400, 30, replace=False)
+    data[bad] += rng.choice([-1.0, 1.0], 30) * 40.0
+    w = np.ones(400)
+    w[bad] = 1e-4
+    (qe, qn), truth = scattered(300, seed=6)
+    inside = (qe > 20) & (qe < 180) & (qn > 15) & (qn < 135)
+    q, truth = (qe[inside], qn[inside]), truth[inside]
+
+    def rmse(g):
+        return float(np.sqrt(np.mean((g.predict(q) - truth) ** 2)))
+
+    plain = rmse(GRIDDERS[name](**kw).fit((e, n), data))
+    weighted = rmse(GRIDDERS[name](**kw).fit((e, n), data, weights=w))
+    assert weighted < 0.3 * plain, (weighted, plain)
+
+
+def test_linear_weights_weight_coincident_samples():
+    xy = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0], [10.0, 10.0], [5.0, 5.0], [5.0, 5.0]])
+    v = np.array([0.0, 0.0, 0.0, 0.0, 4.0, 8.0])
+    g = GRIDDERS["linear"]().fit(xy, v, weights=[1, 1, 1, 1, 3, 1])
+    assert g.predict(np.array([[5.0, 5.0]]))[0] == pytest.approx(5.0)
+
+
+def test_bad_weights_are_refused():
     coords, data = scattered(50)
-    with pytest.raises(MappingError, match="weights"):
-        GRIDDERS["linear"]().fit(coords, data, weights=np.ones(50))
+    g = GRIDDERS["linear"]()
+    for w in (np.ones(49), -np.ones(50), np.full(50, np.nan)):
+        with pytest.raises(MappingError, match="weights"):
+            g.fit(coords, data, w)
+    eff = heading_effects(np.zeros(50), np.zeros(50))
+    with pytest.raises(MappingError, match="effects= by keyword"):
+        g.fit(coords, data, eff)
 
 
 @pytest.mark.parametrize("name", sorted(GRIDDERS))

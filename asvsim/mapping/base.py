@@ -29,9 +29,12 @@ without ``H beta``. How each gridder estimates ``beta`` is documented on its cla
 
 Weights
 -------
-No gridder uses per-sample weights in ``fit`` yet (sample errors enter through the noise
-model and ``effects``): ``weights`` other than None raise a :class:`MappingError`.
-``score`` accepts weights (a weighted R^2, as verde's).
+``weights`` are relative inverse error variances of the samples (as in verde), one finite
+positive number per sample, scaled to mean 1 by ``fit``. Cell averages are weighted (the
+cell's weight is the sum). The GP scales the noise variance of each sample by ``1 / w``
+(``noise_std_nT_`` is that of a sample of weight 1); the spline scales its smoothing
+alike; the linear interpolation passes through the data, so weights only weight the
+averaging of coincident samples. ``score`` accepts weights (a weighted R^2, as verde's).
 """
 
 from __future__ import annotations
@@ -130,12 +133,13 @@ def check_samples(xy: ArrayLike, values: ArrayLike, min_samples: int) -> tuple[N
 
 
 def thin_by_cells(
-    xy: NDArray, values: NDArray, cell_m: float, extra: NDArray | None = None
+    xy: NDArray, values: NDArray, cell_m: float, extra: NDArray | None = None, weights: NDArray | None = None
 ) -> tuple[NDArray, ...]:
     """Average samples inside square cells of side ``cell_m``.
 
     With ``extra`` (n, p) columns (a random-effects design), their cell means are returned
-    fourth: for a model linear in them the cell average stays exact.
+    fourth: for a model linear in them the cell average stays exact. With ``weights`` the
+    averages (centroid, value, extra) are weighted and the count is the sum of the weights.
 
     Returns
     -------
@@ -144,15 +148,27 @@ def thin_by_cells(
     values_c : ndarray (k,)
         Their mean value.
     count : ndarray (k,)
-        Samples per cell.
+        Samples per cell (the sum of their weights with ``weights``).
     """
     if not cell_m or cell_m <= 0:
-        out = (xy, values, np.ones(len(values)))
+        out = (xy, values, np.ones(len(values)) if weights is None else np.asarray(weights, float))
         return out if extra is None else (*out, extra)
     key = np.floor((xy - xy.min(0)) / cell_m).astype(np.int64)
     _u, inv, cnt = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     inv = inv.ravel()
     k = cnt.size
+    if weights is not None:
+        w = np.asarray(weights, float)
+        sw = np.bincount(inv, w, k)
+        xy_c = (
+            np.column_stack([np.bincount(inv, w * xy[:, 0], k), np.bincount(inv, w * xy[:, 1], k)])
+            / sw[:, None]
+        )
+        out = (xy_c, np.bincount(inv, w * values, k) / sw, sw)
+        if extra is None:
+            return out
+        he = np.column_stack([np.bincount(inv, w * extra[:, j], k) for j in range(extra.shape[1])])
+        return (*out, he.reshape(k, extra.shape[1]) / sw[:, None])
     sx = np.bincount(inv, xy[:, 0], k)
     sy = np.bincount(inv, xy[:, 1], k)
     sv = np.bincount(inv, values, k)
@@ -161,6 +177,24 @@ def thin_by_cells(
         return out
     he = np.column_stack([np.bincount(inv, extra[:, j], k) for j in range(extra.shape[1])])
     return (*out, he.reshape(k, extra.shape[1]) / cnt[:, None])
+
+
+def check_weights(weights: ArrayLike | None, n: int) -> NDArray | None:
+    """Sample weights (relative inverse error variances) scaled to mean 1, or None.
+
+    Raises
+    ------
+    MappingError
+        Unless one finite positive weight per sample.
+    """
+    if weights is None:
+        return None
+    if isinstance(weights, Effects):
+        raise MappingError("fit's third argument is weights; pass effects= by keyword")
+    w = np.asarray(weights, float).ravel()
+    if w.shape != (n,) or not np.all(np.isfinite(w) & (w > 0)):
+        raise MappingError(f"weights must be {n} finite positive numbers, one per sample")
+    return w / w.mean()
 
 
 def grid_axes(
@@ -200,9 +234,9 @@ def grid_axes(
 class BaseGridder(Estimator):
     """Base class of the gridders (see the module doc for the interface).
 
-    Subclasses implement ``_fit(xy, values, effects)`` (positions (n, 2), values (n,), an
-    :class:`Effects` or None), ``_predict(xy, return_std)`` (returning ``(mean, std)``),
-    ``frozen()`` and ``to_dict()``.
+    Subclasses implement ``_fit(xy, values, effects, weights)`` (positions (n, 2), values
+    (n,), an :class:`Effects` or None, weights of mean 1 or None), ``_predict(xy,
+    return_std)`` (returning ``(mean, std)``), ``frozen()`` and ``to_dict()``.
     """
 
     #: Fewest samples ``fit`` accepts.
@@ -226,8 +260,9 @@ class BaseGridder(Estimator):
             Sample positions in metres (see the module doc).
         data : array_like
             Sample values (nT for F or the anomaly; degrees for D, I), one per position.
-        weights : None
-            Not supported yet (a value other than None raises :class:`MappingError`).
+        weights : array_like or None
+            Relative weights of the samples (inverse error variances, scaled to mean 1; see
+            the module doc and each gridder's class for what they do).
         effects : Effects, array_like (n, p) or None
             Nuisance effects of the samples (see the module doc); ``predict`` returns the
             field without them.
@@ -237,21 +272,17 @@ class BaseGridder(Estimator):
         self
         """
         self._validate_params()
-        if weights is not None:
-            raise MappingError(
-                f"{type(self).__name__}.fit: weights are not supported; pass weights=None "
-                "(sample errors enter through the noise model and effects=)"
-            )
         xy, _shape = as_points(coordinates)
         xy, v = check_samples(xy, data, self._min_samples)
+        w = check_weights(weights, v.size)
         eff = as_effects(effects, v.size)
         self.region_ = (
             float(xy[:, 0].min()), float(xy[:, 0].max()), float(xy[:, 1].min()), float(xy[:, 1].max())
         )  # fmt: skip
-        self._fit(xy, v, eff)
+        self._fit(xy, v, eff, w)
         return self
 
-    def _fit(self, xy: NDArray, values: NDArray, effects: Effects | None) -> None:
+    def _fit(self, xy: NDArray, values: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
         raise NotImplementedError
 
     def _predict(self, xy: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:

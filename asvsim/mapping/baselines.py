@@ -53,27 +53,32 @@ THIN_GROWTH = 1.25
 EFFECTS_RIDGE = 1e-6
 
 
-def _dedupe(xy: NDArray, v: NDArray, H: NDArray | None = None) -> tuple[NDArray, ...]:
-    if H is None:
-        xy_c, v_c, _cnt = thin_by_cells(xy, v, DUPLICATE_TOLERANCE_M)
-        return xy_c, v_c
-    xy_c, v_c, _cnt, H_c = thin_by_cells(xy, v, DUPLICATE_TOLERANCE_M, H)
-    return xy_c, v_c, H_c
+def _average(xy: NDArray, v: NDArray, cell: float, H: NDArray | None, w: NDArray | None) -> tuple:
+    """Cell averages ``(xy, v, H, w)`` (``H`` rows averaged alike; with weights ``w`` the
+    averages are weighted and a cell's weight is their sum; None stays None)."""
+    out = thin_by_cells(xy, v, cell, H, weights=w)
+    return out[0], out[1], (None if H is None else out[3]), (None if w is None else out[2])
 
 
-def _thin_to(xy: NDArray, v: NDArray, n_max: int, H: NDArray | None = None) -> tuple[NDArray, ...]:
+def _dedupe(xy: NDArray, v: NDArray, H: NDArray | None = None, w: NDArray | None = None) -> tuple:
+    return _average(xy, v, DUPLICATE_TOLERANCE_M, H, w)
+
+
+def _thin_to(
+    xy: NDArray, v: NDArray, n_max: int, H: NDArray | None = None, w: NDArray | None = None
+) -> tuple:
     """Average in square cells, the cell growing by ``THIN_GROWTH`` until at most ``n_max``
-    remain; returns the positions, values, the cell side (0 when none was needed) and, with
-    ``H``, its averaged rows."""
+    remain; returns ``(xy, v, cell, H, w)`` (see :func:`_average`; cell 0 when none was
+    needed)."""
     if v.size <= n_max:
-        return (xy, v, 0.0) if H is None else (xy, v, 0.0, H)
+        return xy, v, 0.0, H, w
     cell = float(np.ptp(xy, axis=0).max()) / np.sqrt(n_max)
     while True:
-        out = thin_by_cells(xy, v, cell, H)
+        out = _average(xy, v, cell, H, w)
         if out[1].size <= n_max:
             break
         cell *= THIN_GROWTH
-    return (out[0], out[1], cell) if H is None else (out[0], out[1], cell, out[3])
+    return out[0], out[1], cell, out[2], out[3]
 
 
 def _tps(r: NDArray) -> NDArray:
@@ -82,21 +87,24 @@ def _tps(r: NDArray) -> NDArray:
         return np.where(r > 0, r * r * np.log(np.where(r > 0, r, 1.0)), 0.0)
 
 
-def partial_spline_effects(xy: NDArray, v: NDArray, H: NDArray, smoothing: float = 0.0) -> NDArray:
+def partial_spline_effects(
+    xy: NDArray, v: NDArray, H: NDArray, smoothing: float = 0.0, w: NDArray | None = None
+) -> NDArray:
     """Effect coefficients ``beta`` of ``v = f(x) + H beta + e`` with ``f`` a thin-plate
     spline (see the module doc).
 
     Solves ``(Phi + smoothing I) c + P a + H beta = v``, ``P^T c = 0``,
     ``H^T c = EFFECTS_RIDGE beta`` on at most ``GLOBAL_SPLINE_MAX`` cell averages
-    (coordinates scaled by the extent, ``P = [1, x, y]``).
+    (coordinates scaled by the extent, ``P = [1, x, y]``); with weights ``w`` the
+    smoothing of each average is ``smoothing / w``.
     """
-    X, y, _cell, Hc = _thin_to(xy, v, GLOBAL_SPLINE_MAX, H)
+    X, y, _cell, Hc, wc = _thin_to(xy, v, GLOBAL_SPLINE_MAX, H, w)
     Z = (X - X.mean(0)) / float(np.ptp(X, axis=0).max())
     n, p = y.size, Hc.shape[1]
     P = np.column_stack([np.ones(n), Z])
     A = np.zeros((n + 3 + p, n + 3 + p))
     A[:n, :n] = _tps(cdist(Z, Z))
-    A[np.arange(n), np.arange(n)] += smoothing
+    A[np.arange(n), np.arange(n)] += smoothing if wc is None else smoothing / wc
     A[:n, n : n + 3], A[n : n + 3, :n] = P, P.T
     A[:n, n + 3 :], A[n + 3 :, :n] = Hc, Hc.T
     A[n + 3 :, n + 3 :] = -EFFECTS_RIDGE * np.eye(p)
@@ -108,14 +116,18 @@ def partial_spline_effects(xy: NDArray, v: NDArray, H: NDArray, smoothing: float
 
 
 class _Baseline(BaseGridder):
-    def _remove_effects(self, xy: NDArray, v: NDArray, effects: Effects | None, smoothing: float):
-        """Deduplicated samples with the estimated effects subtracted (see the module doc)."""
+    def _remove_effects(
+        self, xy: NDArray, v: NDArray, effects: Effects | None, w: NDArray | None, smoothing: float
+    ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """Deduplicated samples (positions, values, weights) with the estimated effects
+        subtracted (see the module doc)."""
         if effects is None:
             self.effects_coef_ = np.zeros(0)
-            return _dedupe(xy, v)
-        xy, v, H = _dedupe(xy, v, effects.design)
-        self.effects_coef_ = partial_spline_effects(xy, v, H, smoothing)
-        return xy, v - H @ self.effects_coef_
+            xy, v, _H, w = _dedupe(xy, v, None, w)
+            return xy, v, w
+        xy, v, H, w = _dedupe(xy, v, effects.design, w)
+        self.effects_coef_ = partial_spline_effects(xy, v, H, smoothing, w)
+        return xy, v - H @ self.effects_coef_, w
 
     @staticmethod
     def _with_std(mean: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
@@ -127,12 +139,14 @@ class LinearGridder(_Baseline):
 
     Outside the convex hull of the samples the prediction is NaN; ``std`` is NaN. It has no
     parameters. With ``effects`` the interpolated data are those minus the effects estimated
-    by the partial thin-plate spline with smoothing 0 (see the module doc).
+    by the partial thin-plate spline with smoothing 0 (see the module doc). The
+    interpolant passes through the data, so ``weights`` only weight the averaging of
+    coincident samples.
     """
 
-    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
         """Triangulate the samples (see :meth:`BaseGridder.fit`)."""
-        xy, v = self._remove_effects(xy, v, effects, 0.0)
+        xy, v, _w = self._remove_effects(xy, v, effects, weights, 0.0)
         self.origin_ = xy.mean(0)
         try:
             self._interp = LinearNDInterpolator(xy - self.origin_, v)
@@ -168,6 +182,10 @@ class SplineGridder(_Baseline):
     rng : numpy.random.Generator, int or None
         Randomness of the smoothing choice; None is seed 0.
 
+    ``weights`` scale the smoothing of each sample (cell average) by ``1 / w`` (and weight
+    the hold-out error of the smoothing choice); with a smoothing of 0 (interpolation) they
+    only weight the cell averages.
+
     With ``effects`` the spline is fitted to the data minus the effects estimated by the
     partial thin-plate spline with ``smoothing`` (0 when it is chosen; see the module doc),
     and a chosen smoothing is chosen on those corrected data.
@@ -183,7 +201,7 @@ class SplineGridder(_Baseline):
         self.neighbors = neighbors
         self.rng = rng
 
-    def _make(self, X: NDArray, v: NDArray, smoothing: float) -> RBFInterpolator:
+    def _make(self, X: NDArray, v: NDArray, smoothing: float | NDArray) -> RBFInterpolator:
         nb = (
             self.neighbors
             if self.neighbors is not None
@@ -196,7 +214,7 @@ class SplineGridder(_Baseline):
         except (np.linalg.LinAlgError, ValueError) as exc:
             raise MappingError(f"thin-plate spline fit failed: {exc}") from None
 
-    def _choose_smoothing(self, X: NDArray, v: NDArray) -> float:
+    def _choose_smoothing(self, X: NDArray, v: NDArray, w: NDArray | None = None) -> float:
         rng = (
             self.rng
             if isinstance(self.rng, np.random.Generator)
@@ -208,10 +226,11 @@ class SplineGridder(_Baseline):
         best, best_err = SMOOTHING_GRID[0], np.inf
         for s in SMOOTHING_GRID:
             try:
-                pred = RBFInterpolator(X[train], v[train], kernel="thin_plate_spline", smoothing=s)(X[test])
+                st = s if w is None else s / w[train]
+                pred = RBFInterpolator(X[train], v[train], kernel="thin_plate_spline", smoothing=st)(X[test])
             except (np.linalg.LinAlgError, ValueError):
                 continue
-            err = float(np.mean((pred - v[test]) ** 2))
+            err = float(np.average((pred - v[test]) ** 2, weights=None if w is None else w[test]))
             if err < best_err:
                 best, best_err = s, err
         return float(best)
@@ -228,7 +247,7 @@ class SplineGridder(_Baseline):
         ):
             raise MappingError(f"{o}: rng={r!r} must be None, an integer seed or a numpy Generator")
 
-    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
         """Fit the spline (see :meth:`BaseGridder.fit`).
 
         Dense track data are first averaged in square cells, the cell doubling until at most
@@ -236,17 +255,18 @@ class SplineGridder(_Baseline):
         neighbourhood is a run of nearly collinear samples along one line is ill-conditioned
         across the line and overshoots wildly between lines.
         """
-        xy, v = self._remove_effects(xy, v, effects, 0.0 if self.smoothing is None else float(self.smoothing))
+        s0 = 0.0 if self.smoothing is None else float(self.smoothing)
+        xy, v, w = self._remove_effects(xy, v, effects, weights, s0)
         self.cell_m_ = 0.0
         if self.neighbors is None:
-            xy, v, self.cell_m_ = _thin_to(xy, v, GLOBAL_SPLINE_MAX)
+            xy, v, self.cell_m_, _H, w = _thin_to(xy, v, GLOBAL_SPLINE_MAX, None, w)
         self.origin_ = xy.mean(0)
         self._scale = float(np.ptp(xy, axis=0).max())
         X = (xy - self.origin_) / self._scale
         if v.size < 4:
             raise MappingError(f"a thin-plate spline needs at least 4 distinct positions, got {v.size}")
-        self.smoothing_ = self._choose_smoothing(X, v) if self.smoothing is None else float(self.smoothing)
-        self._interp = self._make(X, v, self.smoothing_)
+        self.smoothing_ = self._choose_smoothing(X, v, w) if self.smoothing is None else float(self.smoothing)
+        self._interp = self._make(X, v, self.smoothing_ if w is None else self.smoothing_ / w)
         self.n_train_ = int(v.size)
 
     def _predict(self, xy: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:

@@ -198,7 +198,8 @@ class GPGridder(HyperparameterSearch, TiledSolve, BaseGridder):
     variance group) are random effects of correlated sample errors: their variances are
     learned with the kernel and they enter the covariance of the samples only, so the
     predictions are of the field without them and the predictive std includes their
-    uncertainty.
+    uncertainty. ``weights`` scale the noise variance of each sample by ``1 / w`` (weights
+    of mean 1: ``noise_std_nT_`` is the noise of a sample of average weight).
 
     Attributes
     ----------
@@ -226,6 +227,8 @@ class GPGridder(HyperparameterSearch, TiledSolve, BaseGridder):
     region_ : tuple of float
         (west, east, south, north) of the fitted samples, metres: ``grid``'s default region.
     """
+
+    _min_samples = MIN_SAMPLES
 
     def __init__(
         self,
@@ -339,13 +342,14 @@ class GPGridder(HyperparameterSearch, TiledSolve, BaseGridder):
     def _fitted_attribute(self) -> str:
         return "fit_time_s_"
 
-    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+    def _fit(self, xy: NDArray, v: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
         """Learn hyperparameters and condition the GP on the samples (see :meth:`fit`)."""
         with blas_threads(self.blas_threads):
-            self._fit_gp(xy, v, effects)
+            self._fit_gp(xy, v, effects, weights)
 
-    def _fit_gp(self, xy: NDArray, v: NDArray, effects: Effects | None) -> None:
+    def _fit_gp(self, xy: NDArray, v: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
         t0 = time.perf_counter()
+        self._w = weights
         self._effects = effects
         self._H = None if self._effects is None else self._effects.design
         rng = self._rng()
@@ -358,14 +362,15 @@ class GPGridder(HyperparameterSearch, TiledSolve, BaseGridder):
         self._learn(X, y, rng)
         mu_s = (self.mean_ - self._offset) / self._scale
         cell = max((self.thin_cell_fraction or 0.0) * min(self._ells), self.min_thin_cell_m or 0.0)
+        # with weights, cnt is the cells' sum of weights: the noise variance is n2 / cnt
         if self._H is None:
-            Xt, yt, cnt = thin_by_cells(X, y, cell)
+            Xt, yt, cnt = thin_by_cells(X, y, cell, weights=weights)
             Ht = None
         else:
-            Xt, yt, cnt, Ht = thin_by_cells(X, y, cell, self._H)
+            Xt, yt, cnt, Ht = thin_by_cells(X, y, cell, self._H, weights=weights)
         learn_fx = self.signal_std_nT is None or self.length_scale_m is None
         learn_fx |= self._H is not None and self.effect_std_nT is None
-        if self.optimize and cnt.max() > 1 and learn_fx:
+        if self.optimize and yt.size < v.size and learn_fx:
             # (the thinning cell stays the one of the first stage's shortest scale)
             self._refine(Xt, yt, cnt, Ht, rng)
             mu_s = (self.mean_ - self._offset) / self._scale

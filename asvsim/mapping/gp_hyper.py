@@ -163,7 +163,9 @@ class HyperparameterSearch:
         return c, given.get("length_scale_m"), given.get("signal_std_nT")
 
     def _search(self, starts: list, free: NDArray, bounds: list, D2: NDArray, y: NDArray, w=None) -> NDArray:
-        """L-BFGS-B from each start; the best parameter vector."""
+        """L-BFGS-B from each start; the best parameter vector (noise scales ``w``, by
+        default those of the current subsample, ``_w_cur``)."""
+        w = self._w_cur if w is None else w
         bnds = [b for b, f in zip(bounds, free, strict=True) if f]
         best, best_val = starts[0].copy(), np.inf
         for p0 in starts:
@@ -187,10 +189,14 @@ class HyperparameterSearch:
         n_comp, ell_fix, sig_fix = self._fixed_components()
         sub = self._hyper_subset(n, rng)
         Xs, ys = X[sub], y[sub]
+        # noise variance scales of the subsample (1 / weight; None: all 1)
+        self._w_cur = None if self._w is None else 1.0 / self._w[sub]
         extent = float(np.hypot(*np.ptp(X, axis=0)))
         # data-driven initial values (standardised units, data variance 1)
         d_nn, j_nn = cKDTree(X).query(X, k=2)
         dy2 = (y - y[j_nn[:, 1]]) ** 2
+        if self._w is not None:  # a difference has variance n2 (1 / w_i + 1 / w_j)
+            dy2 *= 2.0 / (1.0 / self._w + 1.0 / self._w[j_nn[:, 1]])
         n2_0 = float(np.clip(0.5 * np.median(dy2) / CHI2_1_MEDIAN, 2 * NOISE_VAR_BOUNDS[0], 0.5))
         s2_0 = float(max(1.0 - n2_0, 0.1))
         spacing = float(np.median(d_nn[:, 1]))
@@ -266,6 +272,8 @@ class HyperparameterSearch:
         K = _kernel(D2, self._s2s, self._ells, self.kernel_) + np.eye(ys.size) * (
             self._n2 + JITTER * sum(self._s2s)
         )
+        if self._w_cur is not None:
+            K.flat[:: ys.size + 1] += self._n2 * (self._w_cur - 1.0)
         K += self._effects_cov(sub)
         L = cholesky(K, lower=True, check_finite=False)
         k1 = cho_solve((L, True), np.ones(ys.size), check_finite=False)
@@ -346,7 +354,9 @@ class HyperparameterSearch:
         return p2 if distinct and nll1 - nll2 > np.log(y.size) else best1
 
     def _nll(self, p: NDArray, D2: NDArray, y: NDArray, w: NDArray | None = None) -> float:
-        """Negative log marginal likelihood at the full parameter vector ``p``."""
+        """Negative log marginal likelihood at the full parameter vector ``p`` (noise scales
+        ``w``, by default ``_w_cur``)."""
+        w = self._w_cur if w is None else w
         return _neg_log_ml(np.zeros(0), np.zeros(p.size, bool), p, D2, y, False, w, self.kernel_, self._E_cur)
 
     def _effect_tail(self) -> tuple[NDArray, list, list]:
