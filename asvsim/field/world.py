@@ -211,8 +211,9 @@ class MagneticWorld:
             On dims ``(northing_m, easting_m)``: ``F_nT``, ``D_deg``, ``I_deg`` of the total
             static field (core + anomaly, no diurnal), ``anomaly_nT`` = F(total) - F(core),
             the scalar anomaly a survey sees, and the vector ``mag_n_nT``, ``mag_e_nT``,
-            ``mag_d_nT``; 2-D ``lat_deg``/``lon_deg`` coordinates (degrees, as in maps); a ``crs`` variable with the UTM CRS
-            in CF form, referenced by every data variable's ``grid_mapping``.
+            ``mag_d_nT``; 2-D ``lat_deg``/``lon_deg`` coordinates (degrees, as in maps); a ``crs``
+            variable with the UTM CRS in CF form, referenced by every data variable's
+            ``grid_mapping``.
         """
         import xarray as xr
 
