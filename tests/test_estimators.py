@@ -92,3 +92,11 @@ def test_nested_params_reach_an_inner_estimator():
     assert "inner__ridge_factor" not in outer.get_params(deep=False)
     twin = sklearn_base.clone(outer)
     assert twin.inner is not outer.inner and twin.inner.ridge_factor == 7.0
+
+
+def test_cli_lists_exactly_the_registered_methods():
+    from asvsim.commands.calibrate import CALIBRATION_METHODS
+    from asvsim.commands.map import METHODS as MAP_METHODS
+
+    assert CALIBRATION_METHODS == tuple(METHODS)
+    assert MAP_METHODS == tuple(GRIDDERS)

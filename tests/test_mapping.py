@@ -517,7 +517,7 @@ def _yaw_with_nans(n, every):
 
 
 def test_load_samples_filters_the_heading_only_when_it_is_used(tmp_path):
-    from asvsim.commands.map import load_samples
+    from asvsim.mapping.workflow import load_samples
 
     paths, _utm, _f = _write_survey(tmp_path, np.random.default_rng(11), n_files=1, yaw_nan_every=4)
     n = len(np.loadtxt(paths[0], delimiter=",", skiprows=1, usecols=1))
