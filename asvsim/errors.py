@@ -46,6 +46,18 @@ class FieldModelError(AsvsimError):
     """A reference-field request is outside what the model supports."""
 
 
+class ModelValidityError(FieldModelError):
+    """A date outside a core-field model's validity interval.
+
+    ``str(exc)`` is the library's message; ``problem`` is its first part (date, model,
+    interval) without advice, so a command can append advice naming its own flags.
+    """
+
+    def __init__(self, problem: str, advice: str) -> None:
+        super().__init__(f"{problem}; {advice}")
+        self.problem = " ".join(str(problem).split())
+
+
 class NotFittedError(AsvsimError, AttributeError):
     """An estimator (calibrator, gridder) was used before ``fit``.
 

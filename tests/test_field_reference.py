@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from asvsim.cli import main
-from asvsim.errors import FieldModelError
-from asvsim.field import MODELS, decimal_year, model_validity, reference_field
+from asvsim.errors import FieldModelError, ModelValidityError
+from asvsim.field import MODEL_CHOICES, MODELS, decimal_year, model_validity, reference_field, resolve_model
 from asvsim.frames import field_elements
 
 # Official NOAA/BGS test values, published with each release (WMMyyyytestvalues.pdf):
@@ -38,15 +38,48 @@ WMM2020_TEST_VALUES = [
     (2022.5, 100.0, 0.0, 120.0, 37694.0, -35.3, -10362.0),
     (2022.5, 0.0, -80.0, 240.0, 6016.5, 15776.7, -52251.6),
 ]
-# WMM2015v2 (the 2019 out-of-cycle revision that replaced WMM2015).
+# WMM2015, the original release of December 2014 (WMM2015testvalues.pdf).
 WMM2015_TEST_VALUES = [
+    (2015.0, 0.0, 80.0, 0.0, 6627.1, -445.9, 54432.3),
+    (2015.0, 0.0, 0.0, 120.0, 39518.2, 392.9, -11252.4),
+    (2015.0, 100.0, -80.0, 240.0, 5613.1, 14791.5, -50378.6),
+    (2017.5, 0.0, -80.0, 240.0, 5873.8, 15781.4, -52687.9),
+    (2017.5, 100.0, 80.0, 0.0, 6290.5, -348.5, 52292.7),
+    (2017.5, 100.0, 0.0, 120.0, 37585.5, 209.5, -10564.2),
+]
+# WMM2015v2, the out-of-cycle revision of 2019 (WMM2015v2testvalues.pdf).
+WMM2015V2_TEST_VALUES = [
     (2015.0, 0.0, 80.0, 0.0, 6636.6, -451.9, 54408.9),
     (2015.0, 100.0, 0.0, 120.0, 37538.1, 351.1, -10751.1),
+    (2015.0, 100.0, -80.0, 240.0, 5612.2, 14789.3, -50385.8),
     (2017.5, 0.0, -80.0, 240.0, 5864.6, 15764.1, -52706.1),
     (2017.5, 100.0, 80.0, 0.0, 6294.3, -331.1, 52337.8),
+    (2017.5, 0.0, 0.0, 120.0, 39569.4, 252.3, -11067.9),
+]
+# WMM2010 (WMM2010testvalues.pdf).
+WMM2010_TEST_VALUES = [
+    (2010.0, 0.0, 80.0, 0.0, 6649.5, -714.6, 54346.2),
+    (2010.0, 100.0, 0.0, 120.0, 37452.0, 611.9, -11180.8),
+    (2010.0, 0.0, -80.0, 240.0, 5657.7, 15727.3, -53407.5),
+    (2012.5, 0.0, 0.0, 120.0, 39423.9, 608.1, -11540.5),
+    (2012.5, 100.0, -80.0, 240.0, 5535.5, 14765.4, -50625.9),
+    (2012.5, 100.0, 80.0, 0.0, 6340.9, -625.1, 52261.9),
 ]
 # The published values are rounded to 0.1 nT.
 WMM_TOL_NT = 0.1
+
+# WMMHR2025, the high-resolution WMM to degree 133 (WMMHR2025 test values, given to 1e-6
+# nT): pygeomag agrees to a few 1e-4 nT, the tolerance below is 1e-3 nT. Includes the
+# 89 N point near the pole, a point at sea level and heights up to 98 km.
+WMMHR2025_TEST_VALUES = [
+    (2025.0, 28.0, 89.0, -121.0, -316.211505, -1493.255880, 56107.758937),
+    (2025.0, 65.0, 43.0, 93.0, 24298.772442, 216.069098, 50070.428631),
+    (2025.5, 50.0, -70.0, -133.0, 9034.587760, 14007.245126, -51073.177843),
+    (2027.5, 0.0, -13.0, -59.0, 21387.766379, -6684.222433, -6084.836918),
+    (2027.5, 98.0, -5.0, 159.0, 33552.693430, 4609.534473, -14522.371501),
+    (2028.0, 75.0, 79.0, 125.0, 2440.662196, -828.428933, 57281.211002),
+]
+WMMHR_TOL_NT = 1e-3
 
 # IGRF-14 synthesis values of the IAGA reference program igrf14syn (geodetic input):
 # decimal year, height (km), colatitude (deg), east longitude (deg), X, Y, Z (nT).
@@ -66,13 +99,91 @@ IGRF_TOL_NT = 0.3
     [
         ("WMM2025", WMM2025_TEST_VALUES),
         ("WMM2020", WMM2020_TEST_VALUES),
+        ("WMM2015v2", WMM2015V2_TEST_VALUES),
         ("WMM2015", WMM2015_TEST_VALUES),
+        ("WMM2010", WMM2010_TEST_VALUES),
+        ("WMMHR2025", WMMHR2025_TEST_VALUES),
     ],
 )
 def test_wmm_official_test_values(model, rows):
+    tol = WMMHR_TOL_NT if model == "WMMHR2025" else WMM_TOL_NT
     for year, h_km, lat, lon, x, y, z in rows:
         b = reference_field(lat, lon, h_km * 1000.0, year, model=model)
-        np.testing.assert_allclose(b, [x, y, z], atol=WMM_TOL_NT, err_msg=f"{model} {year} {lat} {lon}")
+        np.testing.assert_allclose(b, [x, y, z], atol=tol, err_msg=f"{model} {year} {lat} {lon}")
+
+
+def test_wmm2015_is_the_original_release_not_v2():
+    # The two WMM2015 tables differ by 5-50 nT: each model meets only its own.
+    a = reference_field(80.0, 0.0, 0.0, 2017.5, model="WMM2015")
+    b = reference_field(80.0, 0.0, 0.0, 2017.5, model="WMM2015v2")
+    np.testing.assert_allclose(a, [6599.4, -317.1, 54459.2], atol=WMM_TOL_NT)
+    np.testing.assert_allclose(b, [6605.2, -298.7, 54506.3], atol=WMM_TOL_NT)
+    assert np.max(np.abs(a - b)) > 40.0
+
+
+# Jung et al. (IEEE Access 2018), Table 3: the reference field at Lake Jangseong on the
+# survey day, from WMM2015 (the release in force then). N, E, D (down), H, F in nT.
+JANGSEONG = (35.358389, 126.821583, 0.0, "2018-05-25")
+PAPER_TABLE3 = {"N": 30625.7, "E": -4193.5, "D": 39291.1, "H": 30911.5, "F": 49993.1}
+
+
+def test_auto_reproduces_paper_table3_at_jangseong():
+    assert resolve_model("auto", JANGSEONG[3]) == "WMM2015"
+    b = reference_field(*JANGSEONG, "auto")
+    got = {"N": b[0], "E": b[1], "D": b[2], "H": float(np.hypot(b[0], b[1])), "F": float(np.linalg.norm(b))}
+    for k, want in PAPER_TABLE3.items():
+        assert got[k] == pytest.approx(want, abs=1.0), k
+    # WMM2015v2 (2019) is tens of nT away there: the paper's numbers need the original.
+    v2 = reference_field(*JANGSEONG, "WMM2015v2")
+    assert 30.0 < np.max(np.abs(v2 - b)) < 100.0
+    assert abs(v2[0] - PAPER_TABLE3["N"]) > 30.0
+
+
+@pytest.mark.parametrize(
+    ("date", "want"),
+    [
+        ("2009-12-31", "IGRF14"),
+        ("2010-01-01", "WMM2010"),
+        ("2014-12-31", "WMM2010"),
+        (2015.0, "WMM2015"),
+        ("2018-05-25", "WMM2015"),
+        ("2019-12-31", "WMM2015"),
+        ("2020-01-01", "WMM2020"),
+        ("2024-12-31", "WMM2020"),
+        ("2025-01-01", "WMM2025"),
+        (2030.0, "WMM2025"),
+        (2030.5, "IGRF14"),
+        ("1950-06-01", "IGRF14"),
+    ],
+)
+def test_auto_picks_the_wmm_valid_at_the_date(date, want):
+    assert resolve_model("auto", date) == want
+    if want != "IGRF14" or decimal_year(date) <= 2030.0:
+        np.testing.assert_array_equal(
+            reference_field(35.0, 127.0, 0.0, date, "auto"), reference_field(35.0, 127.0, 0.0, date, want)
+        )
+
+
+def test_resolve_names_and_aliases():
+    assert resolve_model("IGRF", 2026.0) == "IGRF14"
+    assert resolve_model("WMM2015v2", 2018.0) == "WMM2015v2"
+    assert MODEL_CHOICES == ("auto", *MODELS)
+    assert set(MODELS) == {
+        "WMM2010", "WMM2015", "WMM2015v2", "WMM2020", "WMM2025", "WMMHR2025", "IGRF13", "IGRF14", "IGRF",
+    }  # fmt: skip
+    np.testing.assert_array_equal(
+        reference_field(35.0, 127.0, 0.0, 2026.0, "IGRF"), reference_field(35.0, 127.0, 0.0, 2026.0, "IGRF14")
+    )
+    with pytest.raises(FieldModelError, match="unknown field model"):
+        resolve_model("WMM2005", 2006.0)
+
+
+def test_auto_outside_igrf_raises_or_extrapolates():
+    with pytest.raises(ModelValidityError, match="IGRF14"):
+        reference_field(35.0, 127.0, 0.0, 2031.0)
+    b = reference_field(35.0, 127.0, 0.0, 2031.0, allow_extrapolation=True)
+    want = reference_field(35.0, 127.0, 0.0, 2031.0, "IGRF14", allow_extrapolation=True)
+    np.testing.assert_array_equal(b, want)
 
 
 def test_wmm2025_test_value_at_altitude_vectorised():
@@ -89,8 +200,21 @@ def test_wmm2025_test_value_at_altitude_vectorised():
 
 def test_igrf_against_reference_program():
     for year, h_km, colat, lon, x, y, z in IGRF14_TEST_VALUES:
-        b = reference_field(90.0 - colat, lon, h_km * 1000.0, year, model="IGRF")
+        b = reference_field(90.0 - colat, lon, h_km * 1000.0, year, model="IGRF14")
         np.testing.assert_allclose(b, [x, y, z], atol=IGRF_TOL_NT, err_msg=f"IGRF {year}")
+
+
+def test_igrf13_equals_igrf14_where_their_definitive_models_agree():
+    # IGRF-13 and IGRF-14 share every coefficient before 2015 (IGRF-14 changed only the
+    # 2015 interval onwards): the igrf14syn values before 2015 hold for IGRF13 as well.
+    for year, h_km, colat, lon, x, y, z in IGRF14_TEST_VALUES:
+        if year < 2015.0:
+            b = reference_field(90.0 - colat, lon, h_km * 1000.0, year, model="IGRF13")
+            np.testing.assert_allclose(b, [x, y, z], atol=IGRF_TOL_NT, err_msg=f"IGRF13 {year}")
+    # ... and they differ after 2020, where IGRF-13 had a forecast and IGRF-14 a definitive model
+    a = reference_field(35.0, 127.0, 0.0, 2024.0, "IGRF13")
+    b = reference_field(35.0, 127.0, 0.0, 2024.0, "IGRF14")
+    assert 1.0 < np.max(np.abs(a - b)) < 300.0
 
 
 def test_igrf_and_wmm_agree_to_model_accuracy():
@@ -139,8 +263,8 @@ def test_extrapolation_on_request(model):
 
 
 def test_bad_model_and_positions():
-    with pytest.raises(FieldModelError, match="allowed: WMM2015, WMM2020, WMM2025, IGRF"):
-        reference_field(35.0, 127.0, 0.0, 2026.0, model="WMM2010")
+    with pytest.raises(FieldModelError, match="allowed: auto, WMM2010, WMM2015, WMM2015v2, WMM2020"):
+        reference_field(35.0, 127.0, 0.0, 2026.0, model="WMM2005")
     with pytest.raises(FieldModelError, match="lat_deg"):
         reference_field(95.0, 127.0, 0.0, 2026.0)
     with pytest.raises(FieldModelError, match="alt_m"):

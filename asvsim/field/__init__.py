@@ -3,7 +3,7 @@
 Public API
 ----------
 reference_field(lat_deg, lon_deg, alt_m, date, model, allow_extrapolation) -> NED nT
-MODELS
+MODELS, MODEL_CHOICES (MODELS and "auto"), resolve_model(model, date) -> name
 Dipole, Prism, RandomField, SourceSet, dipole_field
 Diurnal
 MagneticWorld, write_truth_grid
@@ -13,7 +13,14 @@ See docs/field.md for conventions and the scenario [world] keys.
 """
 
 from asvsim.field.diurnal import Diurnal
-from asvsim.field.reference import MODELS, decimal_year, model_validity, reference_field
+from asvsim.field.reference import (
+    MODEL_CHOICES,
+    MODELS,
+    decimal_year,
+    model_validity,
+    reference_field,
+    resolve_model,
+)
 from asvsim.field.sources import (
     SOURCE_TYPES,
     Dipole,
@@ -28,6 +35,7 @@ from asvsim.field.world import WORLD_KEYS, MagneticWorld, write_truth_grid
 
 __all__ = [
     "MODELS",
+    "MODEL_CHOICES",
     "SOURCE_TYPES",
     "WORLD_KEYS",
     "Dipole",
@@ -42,5 +50,6 @@ __all__ = [
     "direction_ned",
     "model_validity",
     "reference_field",
+    "resolve_model",
     "write_truth_grid",
 ]
