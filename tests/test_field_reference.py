@@ -299,7 +299,8 @@ def test_cli_prints_elements(capsys):
     assert main(["field", "--lat", "80", "--lon", "0", "--date", "2025-01-01"]) == 0
     out = capsys.readouterr().out.strip().splitlines()
     values = dict(line.split(" = ") for line in out)
-    assert list(values) == ["X_nT", "Y_nT", "Z_nT", "H_nT", "F_nT", "D_deg", "I_deg"]
+    assert list(values) == ["model", "X_nT", "Y_nT", "Z_nT", "H_nT", "F_nT", "D_deg", "I_deg"]
+    assert values["model"] == "WMM2025"  # auto on 2025-01-01
     el = field_elements(reference_field(80.0, 0.0, 0.0, dt.date(2025, 1, 1)))
     assert float(values["X_nT"]) == pytest.approx(6521.6, abs=0.05)
     assert float(values["F_nT"]) == pytest.approx(float(el["F"]), abs=0.05)
@@ -329,6 +330,36 @@ def test_cli_model_and_altitude(capsys):
     values = dict(line.split(" = ") for line in capsys.readouterr().out.strip().splitlines())
     b = reference_field(-33.9, 151.2, 100.0, dt.date(1990, 6, 1), "IGRF")
     assert float(values["Z_nT"]) == pytest.approx(b[2], abs=0.05)
+    assert values["model"] == "IGRF14"
+
+
+def test_cli_reproduces_paper_table3(capsys):
+    lat, lon, _, date = JANGSEONG
+    assert main(["field", "--lat", str(lat), "--lon", str(lon), "--date", date]) == 0
+    values = dict(line.split(" = ") for line in capsys.readouterr().out.strip().splitlines())
+    assert values["model"] == "WMM2015"
+    for key, name in (("X_nT", "N"), ("Y_nT", "E"), ("Z_nT", "D"), ("H_nT", "H"), ("F_nT", "F")):
+        assert float(values[key]) == pytest.approx(PAPER_TABLE3[name], abs=1.0), key
+
+
+@pytest.mark.parametrize("model", MODEL_CHOICES)
+def test_cli_accepts_every_model(capsys, model):
+    date = "2024-06-01" if model == "IGRF13" else "2027-06-01"
+    if model.startswith("WMM") and model not in ("WMM2025", "WMMHR2025"):
+        date = f"{int(model[3:7]) + 2}-06-01"
+    assert main(["field", "--lat", "35", "--lon", "127", "--date", date, "--model", model]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == f"model = {resolve_model(model, date)}"
+
+
+def test_cli_out_of_validity_advises_only_its_own_flags(capsys):
+    assert main(["field", "--lat", "10", "--lon", "0", "--date", "2024-01-01", "--model", "WMM2025"]) == 2
+    err = capsys.readouterr().err
+    assert "--allow-extrapolation" in err and "--model auto" in err
+    assert "allow_extrapolation" not in err
+    # ... and the flag it advises works
+    argv = ["field", "--lat", "10", "--lon", "0", "--date", "2024-01-01", "--model", "WMM2025"]
+    assert main([*argv, "--allow-extrapolation"]) == 0
 
 
 @pytest.mark.parametrize(
@@ -336,7 +367,8 @@ def test_cli_model_and_altitude(capsys):
     [
         (["--lat", "abc", "--lon", "0", "--date", "2025-01-01"], "--lat"),
         (["--lat", "10", "--lon", "0", "--date", "2025-02-30"], "date"),
-        (["--lat", "10", "--lon", "0", "--date", "2031-01-01"], "WMM2025"),
+        (["--lat", "10", "--lon", "0", "--date", "2031-01-01"], "IGRF14"),
+        (["--lat", "10", "--lon", "0", "--date", "2031-01-01", "--model", "WMM2025"], "WMM2025"),
         (["--lat", "10", "--lon", "0", "--date", "2025-01-01", "--model", "XYZ"], "allowed"),
         (["--lat", "100", "--lon", "0", "--date", "2025-01-01"], "lat_deg"),
     ],

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
-from asvsim.errors import FieldModelError
-from asvsim.field.reference import MODELS, reference_field
+from asvsim.errors import FieldModelError, ModelValidityError
+from asvsim.field.reference import AUTO, MODEL_CHOICES, reference_field, resolve_model
 from asvsim.frames import field_elements
 
 
@@ -17,8 +17,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="print the reference (core) field X, Y, Z, H, F and D, I at a position and date",
         description=(
             "Evaluate a core-field model (WMM or IGRF) at a WGS84 position and print X, Y, Z, "
-            "H, F in nT and D, I in degrees, one per line ('X_nT = ...'). X north, Y east, "
-            "Z down; D east of true north; I positive down."
+            "H, F in nT and D, I in degrees, one per line ('X_nT = ...'), after a line naming "
+            "the model used ('model = WMM2015'). X north, Y east, Z down; D east of true north; "
+            "I positive down. --model auto (default) picks the WMM release valid at the date "
+            "(the original release of each epoch) and IGRF14 outside every WMM."
         ),
     )
     # Values are parsed in run() so that bad input gives the one-line AsvsimError.
@@ -28,9 +30,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--date", required=True, metavar="YYYY-MM-DD", help="date (or a decimal year)")
     p.add_argument(
         "--model",
-        default="WMM2025",
+        default=AUTO,
         metavar="NAME",
-        help=f"one of {', '.join(MODELS)} (default WMM2025)",
+        help=f"one of {', '.join(MODEL_CHOICES)} (default {AUTO})",
     )
     p.add_argument("--allow-extrapolation", action="store_true", help="evaluate outside the model's validity")
     return p
@@ -48,15 +50,19 @@ def _number(text: str, option: str) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Print the field elements; raise FieldModelError on bad input."""
-    b = reference_field(
-        _number(args.lat, "--lat"),
-        _number(args.lon, "--lon"),
-        _number(args.alt_m, "--alt-m"),
-        args.date,
-        args.model,
-        allow_extrapolation=args.allow_extrapolation,
-    )
+    lat, lon, alt = _number(args.lat, "--lat"), _number(args.lon, "--lon"), _number(args.alt_m, "--alt-m")
+    try:
+        b = reference_field(
+            lat, lon, alt, args.date, args.model, allow_extrapolation=args.allow_extrapolation
+        )
+    except ModelValidityError as exc:
+        raise FieldModelError(
+            f"{exc.problem}; pick a --model that covers it (--model auto covers 1900-2030) "
+            "or pass --allow-extrapolation"
+        ) from None
+    used = resolve_model(args.model, args.date)
     el = field_elements(b)
+    print(f"model = {used}")
     for name in ("X", "Y", "Z", "H", "F"):
         print(f"{name}_nT = {float(el[name]):.1f}")
     for name in ("D", "I"):
