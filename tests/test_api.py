@@ -92,6 +92,10 @@ def test_calibrate_from_a_date_uses_the_model_at_the_log_position():
     want = asvsim.reference_field(lat, lon, alt, date, "WMM2025")
     assert np.allclose(cal.reference_ned_, want, atol=1e-9)
     assert cal.reference_info_["source"] == "WMM2025"
+    # the default model is auto, and the record names what it resolved to
+    auto = asvsim.calibrate(r.log, "affine", date=date)
+    assert auto.reference_info_["model_requested"] == "auto"
+    assert auto.reference_info_["source"] == asvsim.field.resolve_model("auto", date)
     with pytest.raises(asvsim.errors.FieldModelError, match="date"):
         asvsim.calibrate(r.log, "affine")
     with pytest.raises(asvsim.errors.CalibrationError, match="unknown calibration method"):

@@ -74,7 +74,41 @@ def test_calibrate_with_model_reference(survey_files, capsys):
     assert rc == 0, capsys.readouterr().err
     ref = json.loads((out / "calibration.json").read_text())["reference"]
     assert ref["source"] == "WMM2020" and ref["date"] == "2024-05-01"
+    assert ref["model_requested"] == "WMM2020"
     assert 45000.0 < ref["F_nT"] < 55000.0  # the lake site in Korea
+
+
+def test_calibrate_auto_records_the_model_it_resolved_to(survey_files, capsys):
+    from asvsim.field import reference_field
+
+    d, _ = survey_files
+    out = d / "out_auto"
+    # no --model: auto, which on the seed paper's survey date is the original WMM2015
+    rc = main(["calibrate", str(d / "log.csv"), "--method", "3d", "--out", str(out), "--date", "2018-05-25"])
+    assert rc == 0, capsys.readouterr().err
+    ref = json.loads((out / "calibration.json").read_text())["reference"]
+    assert ref["source"] == "WMM2015" and ref["model_requested"] == "auto"
+    want = reference_field(ref["lat_deg"], ref["lon_deg"], ref["alt_m"], "2018-05-25", "WMM2015")
+    np.testing.assert_allclose(ref["ned_nT"], want, atol=1e-6)
+
+
+def test_field_models_literal_matches_the_field_module():
+    from asvsim.commands.calibrate import FIELD_MODELS
+    from asvsim.field import MODEL_CHOICES, MODELS
+
+    assert FIELD_MODELS == MODEL_CHOICES == ("auto", *MODELS)
+
+
+def test_out_of_validity_advice_names_only_calibrate_flags(survey_files, capsys):
+    d, _ = survey_files
+    out = d / "out_old"
+    rc = main(["calibrate", str(d / "log.csv"), "--method", "3d", "--out", str(out),
+               "--date", "2018-05-25", "--model", "WMM2025"])  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert "WMM2025 (2025.0-2030.0)" in err and "--model auto" in err and "--reference-ned" in err
+    assert "extrapolation" not in err  # calibrate has no such flag
+    assert not out.exists()
 
 
 def _bad_inputs(d):

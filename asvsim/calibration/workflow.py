@@ -17,10 +17,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from asvsim.calibration.base import Calibrator, as_reference
 from asvsim.data import SurveyLog
-from asvsim.errors import CalibrationError, FieldModelError
+from asvsim.errors import CalibrationError, FieldModelError, ModelValidityError
 
-#: Core-field model used when ``calibrate`` is given a date but no model.
-DEFAULT_MODEL = "WMM2025"
+#: Core-field model used when ``calibrate`` is given a date but no model: the WMM release
+#: valid at the date, IGRF14 outside every WMM (:func:`asvsim.field.resolve_model`).
+DEFAULT_MODEL = "auto"
 
 
 def as_log(log: SurveyLog | str | os.PathLike) -> SurveyLog:
@@ -43,15 +44,18 @@ def model_reference(
     Returns
     -------
     (ndarray (3,), dict)
-        The field (NED, nT) and a record of how it was obtained (``source``, ``date``,
-        ``lat_deg``, ``lon_deg``, ``alt_m``) for calibration.json.
+        The field (NED, nT) and a record of how it was obtained for calibration.json:
+        ``source`` (the model used, e.g. ``"WMM2015"`` for ``model="auto"`` in 2018),
+        ``model_requested`` (``model`` as given), ``date``, ``lat_deg``, ``lon_deg``,
+        ``alt_m``.
 
     Raises
     ------
     FieldModelError
-        No date, a malformed date, or a date/position the model does not cover.
+        No date, a malformed date, or a date/position the model does not cover
+        (:class:`~asvsim.errors.ModelValidityError` for a date outside its validity).
     """
-    from asvsim.field import reference_field
+    from asvsim.field import reference_field, resolve_model
 
     if date is None or date == "":
         raise FieldModelError("give the survey date (YYYY-MM-DD) for the reference model, or reference_ned")
@@ -63,9 +67,21 @@ def model_reference(
     c = log.columns
     lat, lon = float(np.mean(c["lat_deg"])), float(np.mean(c["lon_deg"]))
     alt = -float(np.mean(c["depth_m"])) if "depth_m" in c and np.all(np.isfinite(c["depth_m"])) else 0.0
-    ref = np.asarray(reference_field(lat, lon, alt, date, model), float).reshape(3)
+    try:
+        ref = np.asarray(reference_field(lat, lon, alt, date, model), float).reshape(3)
+    except ModelValidityError as exc:
+        raise ModelValidityError(
+            exc.problem, "pick a model that covers it (model='auto' covers 1900-2030) or give reference_ned"
+        ) from None
     day = date.date() if isinstance(date, _dt.datetime) else date
-    return ref, {"source": model, "date": day.isoformat(), "lat_deg": lat, "lon_deg": lon, "alt_m": alt}
+    return ref, {
+        "source": resolve_model(model, date),
+        "model_requested": str(model),
+        "date": day.isoformat(),
+        "lat_deg": lat,
+        "lon_deg": lon,
+        "alt_m": alt,
+    }
 
 
 def calibrate(
@@ -91,7 +107,9 @@ def calibrate(
     date : datetime.date or str (YYYY-MM-DD), optional
         Survey date for the reference model (required without ``reference_ned``).
     model : str
-        Reference model (see :data:`asvsim.field.MODELS`).
+        Reference model: ``"auto"`` (default; the WMM release valid at ``date``, IGRF14
+        outside every WMM) or one of :data:`asvsim.field.MODELS`. The model used is
+        recorded in ``reference_info_["source"]``.
     **params
         Constructor parameters of the method (e.g. ``use_currents=False``).
 

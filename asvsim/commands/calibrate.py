@@ -13,9 +13,20 @@ import argparse
 import sys
 from typing import Any
 
-#: Reference models offered (``asvsim.field.MODELS``; literal so the CLI starts without
-#: importing the field models, a test checks they agree).
-FIELD_MODELS = ("WMM2015", "WMM2020", "WMM2025", "IGRF")
+#: Reference models offered: ``"auto"`` and ``asvsim.field.MODELS`` (= ``MODEL_CHOICES``;
+#: literal so the CLI starts without importing the field models, a test checks they agree).
+FIELD_MODELS = (
+    "auto",
+    "WMM2010",
+    "WMM2015",
+    "WMM2015v2",
+    "WMM2020",
+    "WMM2025",
+    "WMMHR2025",
+    "IGRF13",
+    "IGRF14",
+    "IGRF",
+)
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -31,7 +42,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--method", choices=list(METHODS), required=True, help="calibration method")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--date", metavar="YYYY-MM-DD", help="survey date for the reference model")
-    p.add_argument("--model", choices=FIELD_MODELS, default="WMM2025", help="reference model")
+    p.add_argument(
+        "--model",
+        choices=FIELD_MODELS,
+        default="auto",
+        help="reference model (default auto: the WMM release valid at --date, IGRF14 outside every WMM)",
+    )
     p.add_argument(
         "--reference-ned",
         metavar="X,Y,Z",
@@ -63,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 
     from asvsim.calibration.workflow import calibrate, write_calibration
     from asvsim.data import SurveyLog, Truth
-    from asvsim.errors import CalibrationWarning, FieldModelError, LogFormatError
+    from asvsim.errors import CalibrationWarning, FieldModelError, LogFormatError, ModelValidityError
 
     log = SurveyLog.read_csv(args.log)
     ref = parse_reference(args.reference_ned) if args.reference_ned else None
@@ -81,7 +97,13 @@ def run(args: argparse.Namespace) -> int:
             raise LogFormatError(f"{args.truth}: {len(truth)} rows, the log has {len(log)}")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", CalibrationWarning)
-        cal = calibrate(log, args.method, reference_ned=ref, date=args.date, model=args.model)
+        try:
+            cal = calibrate(log, args.method, reference_ned=ref, date=args.date, model=args.model)
+        except ModelValidityError as exc:
+            raise FieldModelError(
+                f"{exc.problem}; pick a --model that covers it (--model auto covers 1900-2030) "
+                "or give --reference-ned X,Y,Z"
+            ) from None
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             print(f"asvsim calibrate: warning: {w.message}", file=sys.stderr)
