@@ -168,6 +168,25 @@ def test_missing_date_is_an_error():
         MagneticWorld.from_config({"model": "IGRF"}, FRAME)
 
 
+def test_model_defaults_to_auto_and_truth_records_the_model_used():
+    w = MagneticWorld.from_config({"date": "2018-05-25"}, FRAME)
+    assert w.model_requested == "auto" and w.model == "WMM2015"
+    d = w.to_dict()
+    assert d["core_model"] == "WMM2015" and d["core_model_requested"] == "auto"
+    assert d["config"]["model"] == "WMM2015"  # the config rebuilds this very world
+    np.testing.assert_array_equal(MagneticWorld.from_config(d["config"], FRAME).core_ned, w.core_ned)
+    np.testing.assert_allclose(w.core_ned, reference_field(35.30, 126.80, 0.0, "2018-05-25", "WMM2015"))
+    assert MagneticWorld(FRAME, DATE, model="IGRF").model == "IGRF14"
+
+
+def test_out_of_validity_advice_names_world_keys():
+    with pytest.raises(ScenarioError) as exc:
+        MagneticWorld.from_config({"date": "2019-01-01", "model": "WMM2025"}, FRAME)
+    msg = str(exc.value)
+    assert "world.date" in msg and "WMM2025 (2025.0-2030.0)" in msg
+    assert "world.model" in msg and "world.allow_extrapolation = true" in msg and "--" not in msg
+
+
 def test_toml_native_date_and_extrapolation():
     w = MagneticWorld.from_config({"date": dt.date(2031, 1, 1), "allow_extrapolation": True}, FRAME)
     assert w.year == pytest.approx(2031.0)

@@ -28,10 +28,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.config import check_table, get_array, get_bool, get_choice, get_list, show
-from asvsim.errors import FieldModelError, ScenarioError
+from asvsim.errors import FieldModelError, ModelValidityError, ScenarioError
 from asvsim.field.diurnal import Diurnal
 from asvsim.field.kernels import as_points
-from asvsim.field.reference import MODELS, check_date, reference_field
+from asvsim.field.reference import AUTO, MODEL_CHOICES, check_date, reference_field, resolve_model
 from asvsim.field.sources import Dipole, Prism, RandomField, SourceSet
 from asvsim.frames import field_elements
 from asvsim.geo import GRID_DIMS, LocalFrame, UTMProjection, cf_crs_variable, cf_grid_coords
@@ -65,7 +65,8 @@ class MagneticWorld:
     date : datetime.date, datetime.datetime, float or str
         Survey epoch (see :func:`asvsim.field.reference.decimal_year`).
     model : str
-        Core-field model, one of :data:`asvsim.field.MODELS`.
+        Core-field model: ``"auto"`` (default; the WMM release valid at ``date``, IGRF14
+        outside every WMM) or one of :data:`asvsim.field.MODELS`.
     sources : SourceSet or iterable of Source, optional
         Anomaly sources in the local frame.
     diurnal : Diurnal, optional
@@ -84,22 +85,28 @@ class MagneticWorld:
         ``core_gradient[i, j] = d B_i / d x_j`` in nT/m, x = (north, east, down).
     year : float
         Decimal year of ``date``.
+    model : str
+        The model used: what ``model`` resolved to on ``date`` (``"auto"`` in 2018 is
+        ``"WMM2015"``, ``"IGRF"`` is ``"IGRF14"``).
+    model_requested : str
+        ``model`` as given.
     """
 
     def __init__(
         self,
         frame: LocalFrame,
         date,
-        model: str = "WMM2025",
+        model: str = AUTO,
         sources: SourceSet | Any = None,
         diurnal: Diurnal | None = None,
         allow_extrapolation: bool = False,
         core_ned_nT: ArrayLike | None = None,
     ) -> None:
         self.frame = frame
-        self.model = str(model)
+        self.model_requested = str(model)
         self.allow_extrapolation = bool(allow_extrapolation)
-        self.year = check_date(self.model, date, self.allow_extrapolation)
+        self.year = check_date(self.model_requested, date, self.allow_extrapolation)
+        self.model = resolve_model(self.model_requested, self.year)
         if sources is None:
             sources = SourceSet()
         elif not isinstance(sources, SourceSet):
@@ -211,8 +218,9 @@ class MagneticWorld:
             On dims ``(northing_m, easting_m)``: ``F_nT``, ``D_deg``, ``I_deg`` of the total
             static field (core + anomaly, no diurnal), ``anomaly_nT`` = F(total) - F(core),
             the scalar anomaly a survey sees, and the vector ``mag_n_nT``, ``mag_e_nT``,
-            ``mag_d_nT``; 2-D ``lat_deg``/``lon_deg`` coordinates (degrees, as in maps); a ``crs`` variable with the UTM CRS
-            in CF form, referenced by every data variable's ``grid_mapping``.
+            ``mag_d_nT``; 2-D ``lat_deg``/``lon_deg`` coordinates (degrees, as in maps); a
+            ``crs`` variable with the UTM CRS in CF form, referenced by every data variable's
+            ``grid_mapping``.
         """
         import xarray as xr
 
@@ -282,6 +290,8 @@ class MagneticWorld:
         """JSON description for truth.json: ``config`` rebuilds the world with
         :meth:`from_config`; the rest records the core expansion and its elements."""
         el = field_elements(self.core_ned)
+        # config.model is the model used, so the config rebuilds this very world whatever
+        # the defaults become; core_model_requested keeps what the scenario asked for.
         cfg: dict[str, Any] = {"date": self.year, "model": self.model}
         if self.allow_extrapolation:
             cfg["allow_extrapolation"] = True
@@ -305,6 +315,8 @@ class MagneticWorld:
                 "lon_deg": self.frame.lon0_deg,
                 "h_m": self.frame.h0_m,
             },
+            "core_model": self.model if self.core_from_model else "core_ned_nT (fixed)",
+            "core_model_requested": self.model_requested,
             "core_ned_nT": self.core_ned.tolist(),
             "core_gradient_nT_per_m": self.core_gradient.tolist(),
             "core_F_nT": float(el["F"]),
@@ -342,10 +354,15 @@ class MagneticWorld:
             Unknown key, missing date, bad value; the message names ``where.key``.
         """
         cfg = check_table(cfg, where, WORLD_KEYS, ("date",))
-        model = get_choice(cfg, "model", where, "WMM2025", MODELS)
+        model = get_choice(cfg, "model", where, AUTO, MODEL_CHOICES)
         extrap = get_bool(cfg, "allow_extrapolation", where, False)
         try:
             year = check_date(model, cfg["date"], extrap)
+        except ModelValidityError as exc:
+            raise ScenarioError(
+                f"{where}.date: {exc.problem}; set {where}.model to a model that covers it "
+                f'("auto" covers 1900-2030) or {where}.allow_extrapolation = true'
+            ) from None
         except FieldModelError as exc:
             raise ScenarioError(f"{where}.date: {exc}") from None
         core = get_array(cfg, "core_ned_nT", where, (3,)) if "core_ned_nT" in cfg else None
