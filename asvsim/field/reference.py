@@ -357,7 +357,7 @@ def reference_field(
 
     Notes
     -----
-    The WMM models are evaluated point by point in pure Python (about 0.1 ms per point,
+    The WMM models are evaluated point by point in pure Python (about 0.4 ms per point,
     30 ms for WMMHR2025):
     do not call this per simulation sample; :class:`asvsim.field.MagneticWorld` evaluates it
     a few times and keeps a first-order expansion.
