@@ -99,6 +99,13 @@ def test_field_models_literal_matches_the_field_module():
     assert FIELD_MODELS == MODEL_CHOICES == ("auto", *MODELS)
 
 
+def test_calibration_methods_literal_matches_the_calibration_module():
+    from asvsim.calibration import METHODS
+    from asvsim.commands.calibrate import CALIBRATION_METHODS
+
+    assert CALIBRATION_METHODS == tuple(METHODS)
+
+
 def test_out_of_validity_advice_names_only_calibrate_flags(survey_files, capsys):
     d, _ = survey_files
     out = d / "out_old"

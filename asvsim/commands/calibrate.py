@@ -29,17 +29,20 @@ FIELD_MODELS = (
 )
 
 
+#: Calibration methods offered (the keys of ``asvsim.calibration.METHODS``; literal for the
+#: same reason, a test checks they agree).
+CALIBRATION_METHODS = ("2d", "3d", "affine", "ellipsoid", "joint")
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``calibrate``."""
-    from asvsim.calibration import METHODS
-
     p = subparsers.add_parser(
         "calibrate",
         help="calibrate a survey log's magnetometer",
         description="Calibrate the magnetometer of a survey log (see docs/calibration.md).",
     )
     p.add_argument("log", metavar="LOG.csv", help="survey log CSV (documented columns)")
-    p.add_argument("--method", choices=list(METHODS), required=True, help="calibration method")
+    p.add_argument("--method", choices=list(CALIBRATION_METHODS), required=True, help="calibration method")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--date", metavar="YYYY-MM-DD", help="survey date for the reference model")
     p.add_argument(

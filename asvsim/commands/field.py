@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 import math
 
-from asvsim.errors import FieldModelError, ModelValidityError
-from asvsim.field.reference import AUTO, MODEL_CHOICES, reference_field, resolve_model
-from asvsim.frames import field_elements
+# The model names as a literal (FIELD_MODELS, tested against asvsim.field.MODEL_CHOICES):
+# importing asvsim.field here would load numba at every CLI start (asvsim/commands/__init__.py).
+from asvsim.commands.calibrate import FIELD_MODELS
+from asvsim.errors import FieldModelError
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -30,9 +31,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--date", required=True, metavar="YYYY-MM-DD", help="date (or a decimal year)")
     p.add_argument(
         "--model",
-        default=AUTO,
+        default="auto",
         metavar="NAME",
-        help=f"one of {', '.join(MODEL_CHOICES)} (default {AUTO})",
+        help=f"one of {', '.join(FIELD_MODELS)} (default auto)",
     )
     p.add_argument("--allow-extrapolation", action="store_true", help="evaluate outside the model's validity")
     return p
@@ -50,6 +51,10 @@ def _number(text: str, option: str) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Print the field elements; raise FieldModelError on bad input."""
+    from asvsim.errors import ModelValidityError
+    from asvsim.field.reference import reference_field, resolve_model
+    from asvsim.frames import field_elements
+
     lat, lon, alt = _number(args.lat, "--lat"), _number(args.lon, "--lon"), _number(args.alt_m, "--alt-m")
     try:
         b = reference_field(
