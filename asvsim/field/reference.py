@@ -12,7 +12,7 @@ WMM2015    WMM2015, original release Dec 2014 (WMM_2015)   2015.0 - 2020.0  pyge
 WMM2015v2  WMM2015v2, out-of-cycle revision Sep 2018 [*]_  2015.0 - 2020.0  pygeomag
 WMM2020    WMM2020, Dec 2019                               2020.0 - 2025.0  pygeomag
 WMM2025    WMM2025, Nov 2024                               2025.0 - 2030.0  pygeomag
-WMMHR2025  WMMHR2025 high resolution, degree 133, Nov 2024 2025.0 - 2030.0  pygeomag
+WMMHR2025  WMMHR2025 high resolution (degree 133), Nov 2024  2025.0 - 2030.0  pygeomag
 IGRF13     IGRF-13, Dec 2019 (IGRF13.shc)                  1900.0 - 2025.0  ppigrf
 IGRF14     IGRF-14, Nov 2024 (IGRF14.shc)                  1900.0 - 2030.0  ppigrf
 IGRF       the latest IGRF, i.e. IGRF14                    1900.0 - 2030.0  ppigrf
