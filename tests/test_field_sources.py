@@ -11,7 +11,9 @@ from asvsim.errors import FieldModelError, ScenarioError
 from asvsim.field import Dipole, Prism, RandomField, SourceSet, dipole_field
 from asvsim.field.sources import prism_tensor
 
-MU0 = 4e-7 * np.pi
+# CODATA 2018 vacuum permeability (N/A^2), written out here independently of the kernels;
+# the pre-2019 exact value 4 pi 1e-7 differs by 5.5e-10 relative, more than these tests allow.
+MU0 = 1.25663706212e-6
 T_TO_NT = 1e9
 
 finite = st.floats(-50.0, 50.0, allow_nan=False)
@@ -43,10 +45,21 @@ def assert_div_curl_free(src, p, h, rel=1e-6):
 # ------------------------------------------------------------------------------ dipole
 def test_dipole_on_axis_known_value():
     # m = 1e4 A m^2 pointing down, 10 m below the point: B = mu0 2 m / (4 pi r^3) = 2000 nT down
+    # (times mu0 / (4 pi 1e-7) = 1.00000000055 with CODATA 2018's mu0)
+    k = MU0 / (4e-7 * np.pi)
     d = Dipole([0.0, 0.0, 10.0], [0.0, 0.0, 1e4])
-    np.testing.assert_allclose(d.field_ned([[0.0, 0.0, 0.0]])[0], [0, 0, 2000.0], atol=1e-9)
+    np.testing.assert_allclose(d.field_ned([[0.0, 0.0, 0.0]])[0], [0, 0, 2000.0 * k], atol=1e-9)
     # on the equatorial plane: -mu0 m / (4 pi r^3) = -1000 nT
-    np.testing.assert_allclose(d.field_ned([[10.0, 0.0, 10.0]])[0], [0, 0, -1000.0], atol=1e-9)
+    np.testing.assert_allclose(d.field_ned([[10.0, 0.0, 10.0]])[0], [0, 0, -1000.0 * k], atol=1e-9)
+
+
+def test_mu0_is_codata_2018():
+    from asvsim.field import kernels
+
+    assert kernels.MU0 == 1.25663706212e-6
+    assert kernels.MU0_NT == pytest.approx(1256.63706212, rel=1e-15)
+    assert kernels.MU0_4PI_NT == pytest.approx(100.000000055, rel=1e-11)
+    assert abs(kernels.MU0 / (4e-7 * np.pi) - 1.0 - 5.5e-10) < 1e-11
 
 
 @settings(max_examples=40, deadline=None)

@@ -23,10 +23,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import FieldModelError
 
-#: mu0 / (4 pi) in nT m / A: ``B[nT] = MU0_4PI_NT * m[A m^2] / r[m]^3`` for a dipole.
-MU0_4PI_NT = 1e-7 * 1e9
+#: Vacuum magnetic permeability mu0 in N / A^2 (T m / A), CODATA 2018 (Tiesinga et al.
+#: 2021): 1.25663706212e-6, relative standard uncertainty 1.5e-10. Since the 2019 SI
+#: redefinition mu0 is measured, no longer exactly ``4 pi 1e-7``; the CODATA value is about
+#: 5.5e-10 larger (the value harmonica uses, so fields agree with it to rounding).
+MU0 = 1.25663706212e-6
 #: mu0 in nT m / A: ``B = mu0 M`` inside a magnetised body adds this times M [A/m].
-MU0_NT = 4.0 * math.pi * MU0_4PI_NT
+MU0_NT = MU0 * 1e9
+#: mu0 / (4 pi) in nT m / A: ``B[nT] = MU0_4PI_NT * m[A m^2] / r[m]^3`` for a dipole
+#: (100.000000055, CODATA 2018).
+MU0_4PI_NT = MU0_NT / (4.0 * math.pi)
 #: Source-point pairs evaluated per vectorised chunk (bounds memory, keeps data in cache).
 PAIR_CHUNK = 2**14
 #: Spectral modes evaluated per chunk of points, same purpose.
