@@ -200,36 +200,47 @@ def test_ellipsoid_recovers_shape_and_hard_iron_exactly():
 
 def test_ellipsoid_warns_when_low_tilt_trades_scale_against_offset():
     # 2 deg of wave tilt with 5 nT noise: F comes out near the noise, the hard iron along the
-    # readings' plane normal (and with it the vector) is off by thousands of nT
+    # readings' plane normal (and with it the vector) is off by hundreds of nT. (With the
+    # earlier plain algebraic fit this was a noise bias of thousands of nT; the Taubin fit
+    # removes the bias, what is left is the fit's random scatter, which the diagnostic
+    # now measures as well.)
     rng = np.random.default_rng(14)
     d = typical_distortion(rng)
     d.rotvec = np.zeros(3)  # no misalignment: what is left of the vector error is the trade-off
     sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d)
-    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed"):
+    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed.*nearly planar"):
         cal = make("ellipsoid").fit(sv.log, B_REF)
     diag = cal.diagnostics_
     ev = evaluate(cal.transform(sv.log), sv.truth, d.truth_params())
     assert ev["F_rmse_nT"] < 3.0 * NOISE_NT
-    assert ev["hard_iron_error_norm_nT"] > 1000.0 and ev["vector_rmse_nT"] > 1000.0
+    assert ev["hard_iron_error_norm_nT"] > 300.0 and ev["vector_rmse_nT"] > 100.0
     # the estimate is of the right order: a sizeable part of the actual error, far above noise
-    bias = diag["ellipsoid_noise_bias_vector_nT"]
-    assert 100.0 * diag["ellipsoid_radial_noise_nT"] < bias < 2.0 * ev["hard_iron_error_norm_nT"]
+    err = np.hypot(diag["ellipsoid_noise_bias_vector_nT"], diag["ellipsoid_noise_scatter_vector_nT"])
+    assert 10.0 * diag["ellipsoid_radial_noise_nT"] < err < 2.0 * ev["vector_rmse_nT"]
+    assert 0.2 * ev["hard_iron_error_norm_nT"] < diag["ellipsoid_hard_iron_scatter_nT"]
     assert diag["ellipsoid_curvature_snr"] < 1.0
-    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.9  # the plane normal
+    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.8  # near the plane normal
     assert diag["ellipsoid_radial_noise_nT"] == pytest.approx(NOISE_NT, rel=0.5)
+    assert diag["ellipsoid_determined"] is False
+    assert "nearly planar" in diag["ellipsoid_undetermined_reason"]
     assert any("poorly observed" in w for w in diag["warnings"])
 
 
 def test_ellipsoid_noise_bias_on_a_subset_measures_the_same(monkeypatch):
     import asvsim.calibration.ellipsoid as ellipsoid_module
 
+    keys = ("ellipsoid_noise_scatter_vector_nT", "ellipsoid_hard_iron_scatter_nT")
     rng = np.random.default_rng(14)
     sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=typical_distortion(rng))
-    full = fit_quiet("ellipsoid", sv.log).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    full = fit_quiet("ellipsoid", sv.log).diagnostics_
     monkeypatch.setattr(ellipsoid_module, "MAX_NOISE_BIAS_SAMPLES", 2000)
     with pytest.warns(CalibrationWarning, match="poorly observed"):
-        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_["ellipsoid_noise_bias_vector_nT"]
-    assert part == pytest.approx(full, rel=0.5)
+        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_
+    # the subset's scatter is scaled by sqrt(n_subset / n) to the full number of samples;
+    # measured it still comes out larger (2.6x at a third of the samples, at 2-10 deg of
+    # tilt): on a subset the estimate is conservative
+    for k in keys:
+        assert full[k] <= part[k] < 3.0 * full[k]
 
 
 def test_ellipsoid_does_not_warn_on_rich_3d_motion():
@@ -241,6 +252,8 @@ def test_ellipsoid_does_not_warn_on_rich_3d_motion():
         cal = make("ellipsoid").fit(sv.log, B_REF)
     diag = cal.diagnostics_
     assert diag["ellipsoid_noise_bias_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_noise_scatter_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_determined"] is True and diag["ellipsoid_fit_method"] == "taubin"
     assert diag["ellipsoid_curvature_snr"] > 30.0
     assert evaluate(cal.transform(sv.log), sv.truth, d.truth_params())["hard_iron_error_norm_nT"] < 20.0
 

@@ -37,11 +37,17 @@ from asvsim.errors import CalibrationError
 #: The fit is flagged when its estimated noise bias of the calibrated vector (RMS over the
 #: samples) exceeds this many times the radial noise of the fit.
 ELLIPSOID_BIAS_WARN_FACTOR = 3.0
-#: Seed of the noise draw of the bias estimate (the diagnostic is reproducible).
+#: Seed of the noise draws of the bias estimate (the diagnostic is reproducible).
 NOISE_BIAS_SEED = 0
+#: Pairs of (+, -) noise draws of the estimate: the odd part of one pair is one sample of
+#: the fit's random error, so its RMS is averaged over several.
+NOISE_DRAWS = 4
 #: The bias estimate refits at most this many samples (a regular stride; a noise bias does
 #: not shrink with the number of samples, so a subset measures it as well and costs less).
 MAX_NOISE_BIAS_SAMPLES = 20000
+#: Below this curvature signal-to-noise ratio an undetermined fit is blamed on planar
+#: readings (too little tilt) in the warning.
+ELLIPSOID_CURVATURE_SNR_OK = 10.0
 
 
 @dataclass(frozen=True)
@@ -60,12 +66,26 @@ class EllipsoidObservability:
     curvature_snr : float
         Sagitta of the readings' band along their plane normal over the noise,
         ``s_n^2 / (2 R sigma)`` (raw units; dimensionless).
+    noise_scatter_vector_nT : float
+        The odd part of the same refits, ``(u+ - u-) / 2``: how far one draw of noise at the
+        fit's own level moves the calibrated vector (RMS over the samples, scaled to the
+        full number of samples), i.e. the random error of the fit.
+    hard_iron_scatter_nT : float
+        The same odd part for the centre (the hard iron), nT.
     """
 
     radial_noise_nT: float
     noise_bias_vector_nT: float
     noise_bias_direction: NDArray
     curvature_snr: float
+    noise_scatter_vector_nT: float = 0.0
+    hard_iron_scatter_nT: float = 0.0
+
+    @property
+    def vector_error_nT(self) -> float:
+        """Expected noise-induced error of the calibrated vector, RMS over the samples:
+        bias and scatter combined."""
+        return float(np.hypot(self.noise_bias_vector_nT, self.noise_scatter_vector_nT))
 
 
 def _unit_sphere(points: NDArray, ell: Ellipsoid) -> NDArray:
@@ -98,20 +118,33 @@ def ellipsoid_observability(
     radius_raw = float(np.exp(np.mean(np.log(ell.radii))))
     sigma_raw = rel_noise * radius_raw
     sub = points[:: max(1, -(-len(points) // MAX_NOISE_BIAS_SAMPLES))]
-    e = sigma_raw * np.random.default_rng(seed).standard_normal(sub.shape)
+    rng = np.random.default_rng(seed)
+    # the scatter of a fit shrinks as 1/sqrt(n): scale the subset's to all samples
+    shrink = float(np.sqrt(len(sub) / len(points)))
     try:
         u_sub = u if len(sub) == len(points) else _unit_sphere(sub, fit_ellipsoid(sub))
-        u_plus, u_minus = (_unit_sphere(sub, fit_ellipsoid(sub + s * e)) for s in (1.0, -1.0))
+        d = np.zeros_like(sub)
+        o2 = np.zeros((3, 3))
+        hi2 = 0.0
+        for _ in range(NOISE_DRAWS):
+            e = sigma_raw * rng.standard_normal(sub.shape)
+            fits = [fit_ellipsoid(sub + s * e) for s in (1.0, -1.0)]
+            u_plus, u_minus = (_unit_sphere(sub, f) for f in fits)
+            d += F_ref_nT * (0.5 * (u_plus + u_minus) - u_sub) / NOISE_DRAWS
+            o = F_ref_nT * 0.5 * (u_plus - u_minus) * shrink
+            o2 += o.T @ o / (len(sub) * NOISE_DRAWS)
+            hi2 += float(np.sum((0.5 * (fits[0].centre - fits[1].centre)) ** 2)) * shrink**2 / NOISE_DRAWS
     except CalibrationError:
-        bias, direction = np.inf, np.full(3, np.nan)
+        bias, scatter, hi_scatter, direction = np.inf, np.inf, np.inf, np.full(3, np.nan)
     else:
-        d = F_ref_nT * (0.5 * (u_plus + u_minus) - u_sub)
         bias = float(np.sqrt(np.mean(np.sum(d**2, axis=1))))
-        direction = np.linalg.eigh(d.T @ d)[1][:, -1]
+        scatter = float(np.sqrt(np.trace(o2)))
+        hi_scatter = float(np.sqrt(hi2))
+        direction = np.linalg.eigh(d.T @ d / len(sub) + o2)[1][:, -1]
         direction = direction * np.sign(direction[np.argmax(np.abs(direction))])
     spread_normal = float(fit_plane(points).spread[2])
     snr = spread_normal**2 / (2.0 * radius_raw * max(sigma_raw, np.finfo(float).tiny))
-    return EllipsoidObservability(F_ref_nT * rel_noise, bias, direction, snr)
+    return EllipsoidObservability(F_ref_nT * rel_noise, bias, direction, snr, scatter, hi_scatter)
 
 
 class EllipsoidCalibrator(Calibrator):
@@ -152,23 +185,40 @@ class EllipsoidCalibrator(Calibrator):
             n: float(c) for n, c in zip(("mag_x", "mag_y", "mag_z"), obs.noise_bias_direction, strict=True)
         }
         diag["ellipsoid_curvature_snr"] = obs.curvature_snr
+        diag["ellipsoid_noise_scatter_vector_nT"] = obs.noise_scatter_vector_nT
+        diag["ellipsoid_hard_iron_scatter_nT"] = obs.hard_iron_scatter_nT
+        diag["ellipsoid_fit_method"] = ell.method
         noise = max(obs.radial_noise_nT, SIGMA_FLOOR_REL * F_ref)
-        if not obs.noise_bias_vector_nT <= ELLIPSOID_BIAS_WARN_FACTOR * noise:
+        determined = bool(obs.vector_error_nT <= ELLIPSOID_BIAS_WARN_FACTOR * noise)
+        diag["ellipsoid_determined"] = determined
+        if not determined:
             axis = ", ".join(f"{c:+.2f}" for c in obs.noise_bias_direction)
+            reason = (
+                f"the readings are nearly planar (their curvature out of their plane is "
+                f"{obs.curvature_snr:.2g}x the noise, tilt {diag['tilt_std_deg']:.2g} deg), so scale "
+                "and offset along the plane normal trade off"
+                if obs.curvature_snr < ELLIPSOID_CURVATURE_SNR_OK
+                else f"the readings' curvature out of their plane is {obs.curvature_snr:.2g}x the noise"
+            )
+            diag["ellipsoid_undetermined_reason"] = reason
             warn(
-                "ellipsoid fit poorly observed: refitting with the noise doubled moves the "
-                f"calibrated vector by ~{obs.noise_bias_vector_nT:.3g} nT RMS (more than "
-                f"{ELLIPSOID_BIAS_WARN_FACTOR:g}x the {obs.radial_noise_nT:.3g} nT noise), "
-                f"mostly along body [{axis}]; the readings' curvature out of their plane is "
-                f"{obs.curvature_snr:.2g}x the noise, so scale and offset along the plane normal "
-                "trade off: F can look right while the vector and the hard iron are off by "
-                "more than that. Add tilt excitation or use the affine method",
+                "ellipsoid fit poorly observed: the motion does not determine the ellipsoid; "
+                f"noise at the fit's own level moves the calibrated vector by "
+                f"~{obs.vector_error_nT:.3g} nT RMS (bias {obs.noise_bias_vector_nT:.3g}, scatter "
+                f"{obs.noise_scatter_vector_nT:.3g}; more than {ELLIPSOID_BIAS_WARN_FACTOR:g}x the "
+                f"{obs.radial_noise_nT:.3g} nT noise) and the hard iron by "
+                f"~{obs.hard_iron_scatter_nT:.3g} nT, mostly along body [{axis}]: {reason}. "
+                "F can look right while the vector and the hard iron are off by more than that. "
+                "Add tilt excitation or use the affine method",
                 warns,
             )
 
     def method_parameters(self) -> dict:
-        """Centre and radii of the fitted ellipsoid (nT) and its noise-bias estimate."""
+        """Centre and radii of the fitted ellipsoid (nT), the fit used, its noise estimates."""
         return {
+            "fit": self.ellipsoid_.method,
+            "noise_scatter_vector_nT": self.observability_.noise_scatter_vector_nT,
+            "hard_iron_scatter_nT": self.observability_.hard_iron_scatter_nT,
             "centre_nT": self.ellipsoid_.centre.tolist(),
             "radii_nT": self.ellipsoid_.radii.tolist(),
             "noise_bias_vector_nT": self.observability_.noise_bias_vector_nT,

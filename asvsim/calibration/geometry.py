@@ -201,11 +201,15 @@ class Ellipsoid:
     condition_number : float
         Condition number of the scaled design of the algebraic fit (its null direction
         excluded).
+    method : str
+        Which fit produced it: ``"taubin"`` (gradient-weighted) or ``"constrained"``
+        (Li-Griffiths / Fang ellipsoid-specific), see :func:`fit_ellipsoid`.
     """
 
     centre: NDArray
     metric: NDArray
     condition_number: float = float("nan")
+    method: str = "taubin"
 
     @property
     def radii(self) -> NDArray:
@@ -219,17 +223,151 @@ class Ellipsoid:
         return (vec * np.sqrt(lam)) @ vec.T
 
 
-def fit_ellipsoid(points: ArrayLike) -> Ellipsoid:
-    """General algebraic ellipsoid (quadric) fit on centred, scaled coordinates.
+#: Li & Griffiths' constraint parameter: ``k J - I^2 = 1`` with k = 4 (Fang et al. 2011)
+#: guarantees an ellipsoid and admits every ellipsoid whose shortest semi-axis is at least
+#: half its longest (any magnetometer distortion of practical size).
+ELLIPSOID_K = 4.0
+#: A fit whose shape ratio ``I^2 / J`` comes within this fraction of ``k`` presses against
+#: the constraint (a more elongated ellipsoid may fit better): larger k are then tried.
+ELLIPSOID_K_ACTIVE = 0.9
+#: Largest k tried (semi-axis ratios up to about 30).
+ELLIPSOID_K_MAX = 4.0**6
 
-    The ten coefficients of ``x^T M x + 2 v^T x + d = 0`` are the right singular vector of
-    the smallest singular value of the design (total least squares with unit norm), which is
-    exact on exact data; the quadric is accepted only when it is an ellipsoid.
+
+def _quadric_design(p: NDArray) -> NDArray:
+    x, y, z = p.T
+    return np.column_stack(
+        [x * x, y * y, z * z, 2 * y * z, 2 * x * z, 2 * x * y, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
+    )
+
+
+def _constrained_quadric(S: NDArray, k: float) -> NDArray | None:
+    """Quadric coefficients ``(a, b, c, f, g, h, p, q, r, d)`` minimising ``q^T S q`` subject
+    to ``k J - I^2 = 1`` (Li and Griffiths 2004), or None when the problem is singular.
+
+    ``I = a + b + c``, ``J = ab + bc + ca - f^2 - g^2 - h^2``. The linear part is eliminated,
+    ``q2 = -S22^-1 S21 q1``, and the quadratic part solves
+    ``(S11 - S12 S22^-1 S21) q1 = lam C1 q1``; the constraint matrix has one positive
+    eigenvalue, so exactly one eigenvector belongs to an admissible ``q1``
+    (``q1^T C1 q1 > 0``); it is taken from the eigenvectors of ``C1^-1 (S11 - S12 S22^-1
+    S21)`` (that matrix may be singular: exact data).
+    """
+    S11, S12, S22 = S[:6, :6], S[:6, 6:], S[6:, 6:]
+    try:
+        T = -np.linalg.solve(S22, S12.T)
+    except np.linalg.LinAlgError:
+        return None
+    Mr = S11 + S12 @ T
+    Mr = 0.5 * (Mr + Mr.T)
+    C1 = np.zeros((6, 6))
+    C1[:3, :3] = k / 2.0 - 1.0
+    np.fill_diagonal(C1[:3, :3], -1.0)
+    C1[3:, 3:] = -k * np.eye(3)
+    lam, vec = np.linalg.eig(np.linalg.solve(C1, Mr))
+    vec = np.real(vec)
+    admissible = np.einsum("ij,ik,kj->j", vec, C1, vec) > 0
+    if not admissible.any():
+        return None
+    ok = np.flatnonzero(admissible)
+    q1 = vec[:, ok[np.argmin(np.abs(np.real(lam[ok])))]]
+    return np.concatenate([q1, T @ q1])
+
+
+def _quadric_to_ellipsoid(q: NDArray) -> tuple[NDArray, NDArray] | None:
+    """Centre and metric of the quadric ``q`` when it is an ellipsoid, else None."""
+    a, b, c, f, g, h = q[:6]
+    M = np.array([[a, h, g], [h, b, f], [g, f, c]])
+    try:
+        centre = -np.linalg.solve(M, q[6:9])
+    except np.linalg.LinAlgError:
+        return None
+    gamma = centre @ M @ centre - q[9]
+    if gamma == 0 or not np.isfinite(gamma):
+        return None
+    metric = M / gamma
+    if not np.all(np.linalg.eigvalsh(metric) > 0):
+        return None
+    return centre, metric
+
+
+def _shape_ratio(q: NDArray) -> float:
+    """``I^2 / J`` of the quadratic part (3 for a sphere, growing with elongation)."""
+    a, b, c, f, g, h = q[:6]
+    J = a * b + b * c + c * a - f * f - g * g - h * h
+    return float((a + b + c) ** 2 / J) if J > 0 else np.inf
+
+
+def _radial_rms(p: NDArray, centre: NDArray, metric: NDArray) -> float:
+    lam, vec = np.linalg.eigh(metric)
+    u = (p - centre) @ ((vec * np.sqrt(lam)) @ vec.T)
+    return float(np.sqrt(np.mean((np.linalg.norm(u, axis=1) - 1.0) ** 2)))
+
+
+def _taubin_quadric(ps: NDArray, S: NDArray) -> NDArray | None:
+    """Taubin's gradient-weighted quadric: ``q`` minimising ``q^T S q / q^T N q`` with
+    ``N = sum_i J_i^T J_i``, ``J_i`` the gradient of the design row at point i (10 x 3).
+
+    Dividing by the squared gradient norm makes the algebraic residual a first-order
+    distance to the surface, which removes the leading noise bias of the plain algebraic fit
+    (Taubin 1991; Kanatani 2008). The constant coefficient (zero gradient) is eliminated
+    first, leaving the symmetric-definite 9 x 9 problem ``S' q' = lam N' q'``.
+    """
+    x, y, z = ps.T
+    n = len(ps)
+    # N = sum of J^T J with J the (10 x 3) gradient of (x^2, y^2, z^2, 2yz, 2xz, 2xy,
+    # 2x, 2y, 2z, 1); assembled from second moments
+    G = np.zeros((n, 9, 3))
+    G[:, 0, 0], G[:, 1, 1], G[:, 2, 2] = 2 * x, 2 * y, 2 * z
+    G[:, 3, 1], G[:, 3, 2] = 2 * z, 2 * y
+    G[:, 4, 0], G[:, 4, 2] = 2 * z, 2 * x
+    G[:, 5, 0], G[:, 5, 1] = 2 * y, 2 * x
+    G[:, 6, 0] = G[:, 7, 1] = G[:, 8, 2] = 2.0
+    N = np.einsum("nik,njk->ij", G, G)
+    s_d = S[9, 9]
+    S_red = S[:9, :9] - np.outer(S[:9, 9], S[:9, 9]) / s_d
+    try:
+        import scipy.linalg
+
+        lam, vec = scipy.linalg.eigh(0.5 * (S_red + S_red.T), N)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    q = vec[:, 0]
+    return np.concatenate([q, [-(S[9, :9] @ q) / s_d]])
+
+
+def fit_ellipsoid(points: ArrayLike, method: str = "taubin") -> Ellipsoid:
+    """Ellipsoid fit on centred, scaled coordinates: Taubin's gradient-weighted fit, with
+    the ellipsoid-specific constrained fit (Li and Griffiths 2004; Fang et al. 2011) where
+    it does not give an ellipsoid.
+
+    Both minimise the algebraic residual of the quadric ``a x^2 + b y^2 + c z^2 + 2 f yz +
+    2 g xz + 2 h xy + 2 p x + 2 q y + 2 r z + d = 0``, under different normalisations:
+
+    * ``"constrained"``: ``k J - I^2 = 1`` (``I = a + b + c``, ``J = ab + bc + ca - f^2 -
+      g^2 - h^2``), a generalised eigenproblem. With ``k = 4`` the result is an ellipsoid by
+      construction (no hyperboloid or degenerate quadric can come out of flat or noisy
+      data). When the data may come from an ellipsoid with axis ratio above 2 (the k = 4 fit
+      presses against its constraint, its ``I^2 / J`` within ``ELLIPSOID_K_ACTIVE`` of k, or
+      the unconstrained total-least-squares quadric is an ellipsoid beyond it), larger k are
+      tried and a result is kept only if it is an ellipsoid with a smaller radial residual
+      (magnetometer distortions never get there: their ``I^2 / J`` is about 3).
+    * ``"taubin"`` (default): ``q^T N q = 1`` with ``N`` the summed squared gradients of the
+      design (:func:`_taubin_quadric`), free of the first-order noise bias. The constraint
+      normalises the quadratic part only and so biases the fit, toward a rounder and
+      smaller surface: on 3 deg wave-tilted surveys with 5 nT noise (tests/test_ellipsoid.py)
+      it misplaces the hard iron by 4 300-7 100 nT where Taubin's fit is off by 20-550 nT,
+      and its F error is twice Taubin's. Taubin's quadric is not always an ellipsoid (very
+      flat motion); then the constrained fit is returned (``method`` says which).
+
+    Both are exact on exact data at any scale and offset (the centring and scaling are for
+    the conditioning).
 
     Parameters
     ----------
     points : array_like, shape (n, 3)
         Points near an ellipsoid, n >= 10, spread in three dimensions.
+    method : "taubin" or "constrained"
+        ``"constrained"`` skips the Taubin fit.
 
     Returns
     -------
@@ -238,37 +376,57 @@ def fit_ellipsoid(points: ArrayLike) -> Ellipsoid:
     Raises
     ------
     CalibrationError
-        Too few points, or a best-fit quadric that is not an ellipsoid (motion too flat).
+        Too few points, or points that determine no ellipsoid (all in a plane or on a line).
     """
+    if method not in ("taubin", "constrained"):
+        raise ValueError(f"method must be 'taubin' or 'constrained', got {method!r}")
     p = np.asarray(points, float)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < MIN_ELLIPSOID_POINTS:
         raise CalibrationError(
             f"ellipsoid fit needs at least {MIN_ELLIPSOID_POINTS} points (n, 3), got shape {p.shape}"
         )
     mu, s = _centre_scale(p)
-    x, y, z = ((p - mu) / s).T
-    D = np.column_stack(
-        [x * x, y * y, z * z, 2 * x * y, 2 * x * z, 2 * y * z, 2 * x, 2 * y, 2 * z, np.ones_like(x)]
-    )
-    # right singular vectors of D = eigenvectors of its 10x10 scatter matrix (well
-    # conditioned on the centred, scaled coordinates; far cheaper than an SVD of D)
-    ev, evec = np.linalg.eigh(D.T @ D)
-    q = evec[:, 0]
+    ps = (p - mu) / s
+    D = _quadric_design(ps)
+    S = D.T @ D
+    ev = np.linalg.eigvalsh(S)
     cond = float(np.sqrt(ev[-1] / max(ev[1], np.finfo(float).tiny)))
-    M = np.array([[q[0], q[3], q[4]], [q[3], q[1], q[5]], [q[4], q[5], q[2]]])
-    v = q[6:9]
-    try:
-        c = -np.linalg.solve(M, v)
-    except np.linalg.LinAlgError:
-        raise CalibrationError("ellipsoid fit: the quadric has no centre (motion too flat)") from None
-    g = c @ M @ c - q[9]
-    metric = M / g
-    if not np.all(np.linalg.eigvalsh(metric) > 0):
+    if method == "taubin":
+        q = _taubin_quadric(ps, S)
+        res = None if q is None else _quadric_to_ellipsoid(q)
+        if res is not None:
+            return Ellipsoid(mu + s * res[0], res[1] / s**2, cond, "taubin")
+    centre, metric = _constrained_ellipsoid(ps, S)
+    return Ellipsoid(mu + s * centre, metric / s**2, cond, "constrained")
+
+
+def _constrained_ellipsoid(ps: NDArray, S: NDArray) -> tuple[NDArray, NDArray]:
+    """Centre and metric (scaled coordinates) of the Li-Griffiths constrained fit."""
+    # k = 4 first; larger k only when the data point to an elongated ellipsoid: the k = 4
+    # fit presses against its constraint, or the unconstrained (total least squares)
+    # quadric is an ellipsoid with I^2 / J beyond it
+    ks = [ELLIPSOID_K]
+    q_tls = np.linalg.eigh(S)[1][:, 0]
+    if _quadric_to_ellipsoid(q_tls) is not None and _shape_ratio(q_tls) > ELLIPSOID_K_ACTIVE * ELLIPSOID_K:
+        ks.append(min(2.0 * _shape_ratio(q_tls), ELLIPSOID_K_MAX))
+    best, best_rms, i = None, np.inf, 0
+    while i < len(ks):
+        k = ks[i]
+        q = _constrained_quadric(S, k)
+        cand = None if q is None else _quadric_to_ellipsoid(q)
+        if cand is not None:
+            rms = _radial_rms(ps, *cand)
+            if rms < best_rms:
+                best, best_rms = cand, rms
+        if (cand is None or _shape_ratio(q) > ELLIPSOID_K_ACTIVE * k) and 4.0 * k <= ELLIPSOID_K_MAX:
+            ks.append(4.0 * k)
+        i += 1
+    if best is None:
         raise CalibrationError(
-            "ellipsoid fit: the best-fit quadric is not an ellipsoid; the motion does not span "
+            "ellipsoid fit: the readings determine no ellipsoid; the motion does not span "
             "three dimensions (add roll/pitch excitation or use the affine method)"
         )
-    return Ellipsoid(mu + s * c, metric / s**2, cond)
+    return best
 
 
 def kabsch(source: ArrayLike, target: ArrayLike) -> tuple[NDArray, NDArray]:
