@@ -360,14 +360,44 @@ def test_affine_reaches_the_noise_floor_with_wave_tilt(pattern):
         assert 170.0 <= cal.diagnostics_["heading_coverage_deg"] <= 220.0
 
 
-def test_affine_beats_3d_by_3x_at_2deg_tilt_on_half_coverage():
+def test_3d_refuses_half_coverage_where_affine_reaches_the_floor():
+    # 3d used to give hundreds of nT of F error here (issue 19); it now refuses with the
+    # reason, while affine stays at the noise floor
     rng = np.random.default_rng(32)
     d = typical_distortion(rng)
     sv = make_survey(rng, n=8000, pattern="half", tilt_deg=2.0 / 0.54, distortion=d)
     assert sv.log.columns["roll_deg"].std() >= 2.0 * 0.9
     e_aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
-    e_3d = evaluate(fit_quiet("3d", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
-    assert e_3d >= 3.0 * e_aff
+    assert e_aff < 1.2 * NOISE_NT
+    msg = r"heading coverage \d+ deg; method '3d' needs at least 300 deg"
+    with pytest.raises(CalibrationError, match=msg):
+        make("3d").fit(sv.log, B_REF)
+
+
+def _arc_yaw(n: int, arc_deg: float, dt: float = 0.1, rate_dps: float = 3.0) -> np.ndarray:
+    """The heading swept back and forth over [0, arc_deg] at a constant turn rate."""
+    t = np.arange(n) * dt
+    ph = (t % (2 * arc_deg / rate_dps)) / (2 * arc_deg / rate_dps)
+    return np.where(ph < 0.5, 2 * ph * arc_deg, (2 - 2 * ph) * arc_deg)
+
+
+@pytest.mark.parametrize(("arc", "ok"), [(300.0, True), (270.0, False), (180.0, False)])
+def test_3d_heading_coverage_threshold_both_sides(arc, ok):
+    # the measured threshold (docs/calibration.md): at 2 deg of tilt, 300 deg of coverage
+    # keeps 3d within 3x the 5 nT noise, 290 deg does not (18-22 nT)
+    rng = np.random.default_rng(100)
+    d = typical_distortion(rng)
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d, yaw_deg=_arc_yaw(6000, arc))
+    cov = heading_coverage_deg(sv.log.euler_rad[:, 2])
+    if ok:
+        assert 300.0 <= cov < 340.0
+        with pytest.warns(CalibrationWarning, match="heading coverage"):
+            cal = make("3d").fit(sv.log, B_REF)
+        assert evaluate(cal.transform(sv.log), sv.truth)["F_rmse_nT"] < 3.0 * NOISE_NT
+    else:
+        assert cov < 300.0
+        with pytest.raises(CalibrationError, match=f"heading coverage {cov:.0f} deg; method '3d'"):
+            make("3d").fit(sv.log, B_REF)
 
 
 def test_affine_current_terms_remove_thruster_interference():
@@ -542,10 +572,11 @@ def test_wave_tilt_removes_the_weak_direction():
 
 
 def test_half_coverage_warns_for_ellipse_methods():
+    # (3d refuses a half circle outright now: test_3d_refuses_half_coverage...)
     rng = np.random.default_rng(53)
     sv = make_survey(rng, n=4000, pattern="half", tilt_deg=3.0)
     with pytest.warns(CalibrationWarning, match="heading coverage"):
-        make("3d").fit(sv.log, B_REF)
+        make("2d").fit(sv.log, B_REF)
 
 
 # --------------------------------------------------------------------------- errors

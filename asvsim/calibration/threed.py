@@ -13,7 +13,8 @@
 
 The composite is one affine map of the raw reading. Its limits, kept on purpose: one radius
 for all samples (tilt changes the true radius), the plane-normal scale is never estimated,
-and the ellipse fit degrades on partial heading coverage.
+and the ellipse fit degrades on partial heading coverage, so the method refuses less than
+300 deg of the heading circle (``min_heading_coverage_deg``, measured; see the class).
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import numpy as np
 
 from asvsim.calibration.base import Calibrator, FitData
 from asvsim.calibration.geometry import fit_ellipse, fit_plane, kabsch
+from asvsim.errors import CalibrationError
 
 
 class Seed3DCalibrator(Calibrator):
@@ -29,16 +31,35 @@ class Seed3DCalibrator(Calibrator):
 
     Notes
     -----
-    Minimum: 50 samples and 120 deg of heading coverage; a warning below 270 deg.
+    Minimum: 50 samples and 300 deg of heading coverage; a warning below 340 deg. The
+    in-plane ellipse fit needs most of the heading circle: measured on
+    tests/synthetic_survey.py surveys (typical distortion, 5 nT noise, 2 deg of wave tilt,
+    the heading swept back and forth over an arc; docs/calibration.md) its F RMSE is
+    9-12 nT on the full circle, 12-16 nT at 300-310 deg, 18-22 nT at 290, 37-40 at 260,
+    91-94 at 230 and 271 nT at 200 deg (affine 5.0-5.1 nT on all). Below 300 deg it is
+    refused (more than three times the noise and growing steeply).
     """
 
     name = "3d"
     min_samples = 50
-    min_heading_coverage_deg = 120.0
-    warn_heading_coverage_deg = 270.0
+    #: Measured threshold (class docstring): below it the F error exceeds 3x a 5 nT noise
+    #: at 2 deg of tilt and grows steeply as the arc shrinks.
+    min_heading_coverage_deg = 300.0
+    warn_heading_coverage_deg = 340.0
 
     def __init__(self) -> None:
         pass
+
+    def _check_motion(self, log, motion: dict) -> None:
+        cov = motion["heading_coverage_deg"]
+        if motion["n_samples"] >= self.min_samples and cov < self.min_heading_coverage_deg:
+            raise CalibrationError(
+                f"{log.source}: heading coverage {cov:.0f} deg; method {self.name!r} needs at "
+                f"least {self.min_heading_coverage_deg:.0f} deg of the heading circle: its "
+                "in-plane ellipse fit is not determined by an arc (measured F error above 3x "
+                "the noise below that, hundreds of nT on a half circle); use the affine method"
+            )
+        super()._check_motion(log, motion)
 
     def _fit(self, data: FitData, diag: dict, warns: list[str]) -> None:
         plane = fit_plane(data.m)
