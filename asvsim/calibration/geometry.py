@@ -313,16 +313,16 @@ def _taubin_quadric(ps: NDArray, S: NDArray) -> NDArray | None:
     first, leaving the symmetric-definite 9 x 9 problem ``S' q' = lam N' q'``.
     """
     x, y, z = ps.T
-    n = len(ps)
-    # N = sum of J^T J with J the (10 x 3) gradient of (x^2, y^2, z^2, 2yz, 2xz, 2xy,
-    # 2x, 2y, 2z, 1); assembled from second moments
-    G = np.zeros((n, 9, 3))
-    G[:, 0, 0], G[:, 1, 1], G[:, 2, 2] = 2 * x, 2 * y, 2 * z
-    G[:, 3, 1], G[:, 3, 2] = 2 * z, 2 * y
-    G[:, 4, 0], G[:, 4, 2] = 2 * z, 2 * x
-    G[:, 5, 0], G[:, 5, 1] = 2 * y, 2 * x
-    G[:, 6, 0] = G[:, 7, 1] = G[:, 8, 2] = 2.0
-    N = np.einsum("nik,njk->ij", G, G)
+    o, two = np.zeros_like(x), np.full_like(x, 2.0)
+    # N = sum_i J_i^T J_i, J_i the gradient of (x^2, y^2, z^2, 2yz, 2xz, 2xy, 2x, 2y, 2z)
+    # (the constant has none): one (n, 9) block per coordinate, three BLAS products
+    N = np.zeros((9, 9))
+    for G in (
+        np.column_stack([2 * x, o, o, o, 2 * z, 2 * y, two, o, o]),
+        np.column_stack([o, 2 * y, o, 2 * z, o, 2 * x, o, two, o]),
+        np.column_stack([o, o, 2 * z, 2 * y, 2 * x, o, o, o, two]),
+    ):
+        N += G.T @ G
     s_d = S[9, 9]
     S_red = S[:9, :9] - np.outer(S[:9, 9], S[:9, 9]) / s_d
     try:
