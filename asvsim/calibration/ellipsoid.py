@@ -1,25 +1,25 @@
 """Attitude-free ellipsoid fit (docs/calibration.md, method 4): a baseline.
 
 The raw readings of a distorted sensor lie on an ellipsoid ``(m - b)^T M (m - b) = 1``.
-The fit (general quadric, centred and scaled coordinates, see
-:func:`~asvsim.calibration.geometry.fit_ellipsoid`) gives the centre ``b`` and the metric
-``M``; the calibration is ``W = F_ref M^(1/2)`` (symmetric root), ``k = -W b``. It uses no
-attitude, so it cannot see a rotation of the sensor axes (misalignment): only ``W^T W`` is
-observable. It needs real three-dimensional motion.
+The fit (:func:`~asvsim.calibration.geometry.fit_ellipsoid`, centred and scaled coordinates:
+Taubin's gradient-weighted quadric fit, with Fang et al. 2011's ellipsoid-specific
+constrained least squares where Taubin's quadric is no ellipsoid) gives the centre ``b``
+(the hard iron) and the metric ``M``; the calibration is ``W = F_ref M^(1/2)`` (symmetric
+root), ``k = -W b``. It uses no attitude, so it cannot see a rotation of the sensor axes
+(misalignment): only ``W^T W`` is observable. It needs real three-dimensional motion.
 
 Observability. With little tilt the readings fill a thin band around one plane; what fixes
 the scale and the offset along the plane normal separately is the band's curvature, the
 sagitta ``s_n^2 / (2 R)`` (``s_n`` the RMS spread of the readings along the normal, ``R``
-the radius). When that is not well above the noise, the algebraic fit trades the offset
-along the normal against the scales (with the horizontal radius), all consistent with
-``|m_cal| = F_ref`` on the band: F looks right while the vector and the hard iron are off
-by up to thousands of nT. Because this error is the fit's noise *bias* (errors in variables,
-independent of the number of samples), it is measured by simulation-extrapolation: the fit is
-repeated on the readings (at most ``MAX_NOISE_BIAS_SAMPLES`` of them) plus and minus one draw
-of noise of the fit's own residual level (the noise variance doubled); the even part of the
-change, ``(u+ + u-) / 2 - u``, estimates how far noise already moved the calibrated vector
-(the odd part, the random scatter, cancels). The fit warns when that exceeds
-``ELLIPSOID_BIAS_WARN_FACTOR`` times the radial noise.
+the radius). When that is not well above the noise, the fit trades the offset along the
+normal against the scales, all consistent with ``|m_cal| = F_ref`` on the band: F looks
+right while the vector and the hard iron are off by hundreds of nT. This is measured by
+simulation-extrapolation: the fit is repeated on the readings (at most
+``MAX_NOISE_BIAS_SAMPLES`` of them) plus and minus ``NOISE_DRAWS`` draws of noise of the
+fit's own residual level; the even part of the change, ``(u+ + u-) / 2 - u``, estimates the
+noise bias of the calibrated vector, the odd part, ``(u+ - u-) / 2``, its random error. The
+fit reports ``ellipsoid_determined = False`` with the reason and warns when their
+combination exceeds ``ELLIPSOID_BIAS_WARN_FACTOR`` times the radial noise.
 """
 
 from __future__ import annotations
@@ -155,9 +155,10 @@ class EllipsoidCalibrator(Calibrator):
     Minimum: 50 samples, 120 deg of heading coverage and 1 deg of tilt excitation (RMS of
     the roll and pitch standard deviations); below that the quadric is not determined.
     Warnings below 270 deg of coverage, on weak directions, and when the fit's estimated
-    noise bias of the calibrated vector exceeds ``ELLIPSOID_BIAS_WARN_FACTOR`` times its
-    radial noise (too little tilt for the noise: scale and offset along the plane normal
-    trade off). On the benchmark's 5 nT sensor that happens below about 10 deg of tilt.
+    noise-induced error of the calibrated vector (bias and scatter) exceeds
+    ``ELLIPSOID_BIAS_WARN_FACTOR`` times its radial noise (too little tilt for the noise:
+    scale and offset along the plane normal trade off; the motion does not determine the
+    ellipsoid). On the tests' 5 nT sensor that happens below about 10 deg of tilt.
     """
 
     name = "ellipsoid"
