@@ -158,3 +158,19 @@ def test_rich_motion_is_determined():
     cal = fit(sv)
     assert cal.diagnostics_["ellipsoid_determined"] is True
     assert "ellipsoid_undetermined_reason" not in cal.diagnostics_
+
+
+@pytest.mark.parametrize("radii", [(1.0, 1.1, 0.9), (1.0, 1.0, 0.5), (2.0, 2.0, 0.5), (3.0, 1.0, 0.4)])
+def test_constrained_fit_exact_on_exact_data_beyond_the_k4_range(radii):
+    # k = 4 admits axis ratios up to 2; beyond it the fit tries larger k
+    from asvsim.calibration import fit_ellipsoid
+
+    rng = np.random.default_rng(0)
+    u = rng.normal(size=(300, 3))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    Q = scipy.linalg.expm(np.array([[0.0, 0.3, -0.2], [-0.3, 0.0, 0.5], [0.2, -0.5, 0.0]]))
+    c = np.array([1e3, -2e3, 5e2])
+    pts = 1e4 * u @ (Q @ np.diag(radii)).T + c
+    e = fit_ellipsoid(pts, method="constrained")
+    assert np.allclose(e.centre, c, atol=1e-4)
+    assert np.allclose(np.sort(e.radii), np.sort(1e4 * np.array(radii)), rtol=1e-7)
