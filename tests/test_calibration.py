@@ -200,36 +200,47 @@ def test_ellipsoid_recovers_shape_and_hard_iron_exactly():
 
 def test_ellipsoid_warns_when_low_tilt_trades_scale_against_offset():
     # 2 deg of wave tilt with 5 nT noise: F comes out near the noise, the hard iron along the
-    # readings' plane normal (and with it the vector) is off by thousands of nT
+    # readings' plane normal (and with it the vector) is off by hundreds of nT. (With the
+    # earlier plain algebraic fit this was a noise bias of thousands of nT; the Taubin fit
+    # removes the bias, what is left is the fit's random scatter, which the diagnostic
+    # now measures as well.)
     rng = np.random.default_rng(14)
     d = typical_distortion(rng)
     d.rotvec = np.zeros(3)  # no misalignment: what is left of the vector error is the trade-off
     sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d)
-    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed"):
+    with pytest.warns(CalibrationWarning, match="ellipsoid fit poorly observed.*nearly planar"):
         cal = make("ellipsoid").fit(sv.log, B_REF)
     diag = cal.diagnostics_
     ev = evaluate(cal.transform(sv.log), sv.truth, d.truth_params())
     assert ev["F_rmse_nT"] < 3.0 * NOISE_NT
-    assert ev["hard_iron_error_norm_nT"] > 1000.0 and ev["vector_rmse_nT"] > 1000.0
+    assert ev["hard_iron_error_norm_nT"] > 300.0 and ev["vector_rmse_nT"] > 100.0
     # the estimate is of the right order: a sizeable part of the actual error, far above noise
-    bias = diag["ellipsoid_noise_bias_vector_nT"]
-    assert 100.0 * diag["ellipsoid_radial_noise_nT"] < bias < 2.0 * ev["hard_iron_error_norm_nT"]
+    err = np.hypot(diag["ellipsoid_noise_bias_vector_nT"], diag["ellipsoid_noise_scatter_vector_nT"])
+    assert 10.0 * diag["ellipsoid_radial_noise_nT"] < err < 2.0 * ev["vector_rmse_nT"]
+    assert 0.2 * ev["hard_iron_error_norm_nT"] < diag["ellipsoid_hard_iron_scatter_nT"]
     assert diag["ellipsoid_curvature_snr"] < 1.0
-    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.9  # the plane normal
+    assert abs(diag["ellipsoid_noise_bias_direction"]["mag_z"]) > 0.8  # near the plane normal
     assert diag["ellipsoid_radial_noise_nT"] == pytest.approx(NOISE_NT, rel=0.5)
+    assert diag["ellipsoid_determined"] is False
+    assert "nearly planar" in diag["ellipsoid_undetermined_reason"]
     assert any("poorly observed" in w for w in diag["warnings"])
 
 
 def test_ellipsoid_noise_bias_on_a_subset_measures_the_same(monkeypatch):
     import asvsim.calibration.ellipsoid as ellipsoid_module
 
+    keys = ("ellipsoid_noise_scatter_vector_nT", "ellipsoid_hard_iron_scatter_nT")
     rng = np.random.default_rng(14)
     sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=typical_distortion(rng))
-    full = fit_quiet("ellipsoid", sv.log).diagnostics_["ellipsoid_noise_bias_vector_nT"]
+    full = fit_quiet("ellipsoid", sv.log).diagnostics_
     monkeypatch.setattr(ellipsoid_module, "MAX_NOISE_BIAS_SAMPLES", 2000)
     with pytest.warns(CalibrationWarning, match="poorly observed"):
-        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_["ellipsoid_noise_bias_vector_nT"]
-    assert part == pytest.approx(full, rel=0.5)
+        part = make("ellipsoid").fit(sv.log, B_REF).diagnostics_
+    # the subset's scatter is scaled by sqrt(n_subset / n) to the full number of samples;
+    # measured it still comes out larger (2.6x at a third of the samples, at 2-10 deg of
+    # tilt): on a subset the estimate is conservative
+    for k in keys:
+        assert full[k] <= part[k] < 3.0 * full[k]
 
 
 def test_ellipsoid_does_not_warn_on_rich_3d_motion():
@@ -241,6 +252,8 @@ def test_ellipsoid_does_not_warn_on_rich_3d_motion():
         cal = make("ellipsoid").fit(sv.log, B_REF)
     diag = cal.diagnostics_
     assert diag["ellipsoid_noise_bias_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_noise_scatter_vector_nT"] < diag["ellipsoid_radial_noise_nT"]
+    assert diag["ellipsoid_determined"] is True and diag["ellipsoid_fit_method"] == "taubin"
     assert diag["ellipsoid_curvature_snr"] > 30.0
     assert evaluate(cal.transform(sv.log), sv.truth, d.truth_params())["hard_iron_error_norm_nT"] < 20.0
 
@@ -347,14 +360,44 @@ def test_affine_reaches_the_noise_floor_with_wave_tilt(pattern):
         assert 170.0 <= cal.diagnostics_["heading_coverage_deg"] <= 220.0
 
 
-def test_affine_beats_3d_by_3x_at_2deg_tilt_on_half_coverage():
+def test_3d_refuses_half_coverage_where_affine_reaches_the_floor():
+    # 3d used to give hundreds of nT of F error here (issue 19); it now refuses with the
+    # reason, while affine stays at the noise floor
     rng = np.random.default_rng(32)
     d = typical_distortion(rng)
     sv = make_survey(rng, n=8000, pattern="half", tilt_deg=2.0 / 0.54, distortion=d)
     assert sv.log.columns["roll_deg"].std() >= 2.0 * 0.9
     e_aff = evaluate(fit_quiet("affine", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
-    e_3d = evaluate(fit_quiet("3d", sv.log).transform(sv.log), sv.truth)["F_rmse_nT"]
-    assert e_3d >= 3.0 * e_aff
+    assert e_aff < 1.2 * NOISE_NT
+    msg = r"heading coverage \d+ deg; method '3d' needs at least 300 deg"
+    with pytest.raises(CalibrationError, match=msg):
+        make("3d").fit(sv.log, B_REF)
+
+
+def _arc_yaw(n: int, arc_deg: float, dt: float = 0.1, rate_dps: float = 3.0) -> np.ndarray:
+    """The heading swept back and forth over [0, arc_deg] at a constant turn rate."""
+    t = np.arange(n) * dt
+    ph = (t % (2 * arc_deg / rate_dps)) / (2 * arc_deg / rate_dps)
+    return np.where(ph < 0.5, 2 * ph * arc_deg, (2 - 2 * ph) * arc_deg)
+
+
+@pytest.mark.parametrize(("arc", "ok"), [(300.0, True), (270.0, False), (180.0, False)])
+def test_3d_heading_coverage_threshold_both_sides(arc, ok):
+    # the measured threshold (docs/calibration.md): at 2 deg of tilt, 300 deg of coverage
+    # keeps 3d within 3x the 5 nT noise, 290 deg does not (18-22 nT)
+    rng = np.random.default_rng(100)
+    d = typical_distortion(rng)
+    sv = make_survey(rng, n=6000, tilt_deg=2.0, distortion=d, yaw_deg=_arc_yaw(6000, arc))
+    cov = heading_coverage_deg(sv.log.euler_rad[:, 2])
+    if ok:
+        assert 300.0 <= cov < 340.0
+        with pytest.warns(CalibrationWarning, match="heading coverage"):
+            cal = make("3d").fit(sv.log, B_REF)
+        assert evaluate(cal.transform(sv.log), sv.truth)["F_rmse_nT"] < 3.0 * NOISE_NT
+    else:
+        assert cov < 300.0
+        with pytest.raises(CalibrationError, match=f"heading coverage {cov:.0f} deg; method '3d'"):
+            make("3d").fit(sv.log, B_REF)
 
 
 def test_affine_current_terms_remove_thruster_interference():
@@ -529,10 +572,11 @@ def test_wave_tilt_removes_the_weak_direction():
 
 
 def test_half_coverage_warns_for_ellipse_methods():
+    # (3d refuses a half circle outright now: test_3d_refuses_half_coverage...)
     rng = np.random.default_rng(53)
     sv = make_survey(rng, n=4000, pattern="half", tilt_deg=3.0)
     with pytest.warns(CalibrationWarning, match="heading coverage"):
-        make("3d").fit(sv.log, B_REF)
+        make("2d").fit(sv.log, B_REF)
 
 
 # --------------------------------------------------------------------------- errors
