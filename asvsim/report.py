@@ -60,6 +60,7 @@ class RunEntry:
     path: Path
     metrics: dict
     calibrations: dict = field(default_factory=dict)  # method -> (calibration.json, metrics.json or {}, path)
+    refused: dict = field(default_factory=dict)  # method -> the reason the method refused the log
 
 
 def _json(path: Path) -> dict:
@@ -79,6 +80,8 @@ def collect(run_dirs: list[str | os.PathLike]) -> list[RunEntry]:
             for m in sorted(cal_root.iterdir()):
                 if (m / "calibration.json").is_file():
                     entry.calibrations[m.name] = (_json(m / "calibration.json"), _json(m / "metrics.json"), m)
+                elif (m / "refused.json").is_file():
+                    entry.refused[m.name] = str(_json(m / "refused.json").get("reason", "refused"))
         runs.append(entry)
     return runs
 
@@ -136,17 +139,23 @@ def markdown(
         ],
         rows,
     )
-    methods = sorted({m for r in runs for m in r.calibrations})
+    methods = sorted({m for r in runs for m in (*r.calibrations, *r.refused)})
     if methods:
         lines += ["## Calibration errors against truth", ""]
+
+        def cell(r: RunEntry, m: str, key: str):
+            if m in r.calibrations:
+                return r.calibrations[m][1].get(key, "-")
+            return "refused" if m in r.refused else "-"
+
         for key in ERROR_KEYS:
-            rows = [
-                [r.name]
-                + [r.calibrations[m][1].get(key, "-") if m in r.calibrations else "-" for m in methods]
-                for r in runs
-            ]
-            if any(c != "-" for row in rows for c in row[1:]):
+            rows = [[r.name] + [cell(r, m, key) for m in methods] for r in runs]
+            if any(c not in ("-", "refused") for row in rows for c in row[1:]):
                 lines += [f"**{key}**", ""] + _table(["run"] + methods, rows)
+        refusals = [[r.name, m, reason] for r in runs for m, reason in r.refused.items()]
+        if refusals:
+            lines += ["**Methods that refused a log** (the data cannot support them)", ""]
+            lines += _table(["run", "method", "reason"], refusals)
     for r in runs:
         lines += [f"## {r.name}", ""]
         for fname, caption in RUN_FIGURES:

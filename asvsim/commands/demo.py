@@ -54,7 +54,8 @@ def merged_truth_grid(results: list, out: Path) -> Path:
 def run(args) -> int:
     import asvsim
     from asvsim.calibration.workflow import write_calibration
-    from asvsim.errors import CalibrationWarning
+    from asvsim.errors import CalibrationError, CalibrationWarning
+    from asvsim.io import write_json
     from asvsim.mapping.workflow import make_map, write_map_product
     from asvsim.report import write_report
 
@@ -84,9 +85,16 @@ def run(args) -> int:
         truth = asvsim.Truth.read_csv(d / "truth.csv")
         ref = [float(f"{v:.3f}") for v in truth.reference_ned_nT]
         for method in CAL_METHODS:
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always", CalibrationWarning)
-                cal = asvsim.calibrate(log, method, reference_ned=ref)
+            try:
+                with warnings.catch_warnings(record=True) as caught:
+                    warnings.simplefilter("always", CalibrationWarning)
+                    cal = asvsim.calibrate(log, method, reference_ned=ref)
+            except CalibrationError as exc:  # the method refuses this motion: say so, go on
+                print(f"asvsim demo: {d.name} {method}: refused: {exc}", file=sys.stderr)
+                write_json(
+                    d / "calibration" / method / "refused.json", {"method": method, "reason": str(exc)}
+                )
+                continue
             for w in caught:
                 print(f"asvsim demo: warning: {d.name} {method}: {w.message}", file=sys.stderr)
             write_calibration(cal, log, d / "calibration" / method, truth, log_name=d / "log.csv")

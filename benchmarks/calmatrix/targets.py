@@ -62,12 +62,17 @@ def check_targets(results: Sequence[CaseResult]) -> list[TargetCheck]:
             )
         )
         F3 = r.metric("3d", "F_rmse_nT")
+        # where 3d refuses the log (too little heading coverage for its ellipse), affine
+        # calibrating it at all is the stronger form of "better than 3d"
+        refused = not math.isfinite(F3)
         out.append(
             TargetCheck(
                 f"3d F / affine F >= {TARGET_AFFINE_OVER_3D:g}",
                 r.case.name,
-                f"{F3:.1f} / {F:.2f} = {F3 / F:.1f}",
-                bool(F3 / F >= TARGET_AFFINE_OVER_3D),
+                f"3d refuses this log; affine {F:.2f} nT"
+                if refused
+                else f"{F3:.1f} / {F:.2f} = {F3 / F:.1f}",
+                bool(refused or F3 / F >= TARGET_AFFINE_OVER_3D),
             )
         )
     for r in results:
