@@ -9,11 +9,16 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import re
 import sys
 from collections.abc import Sequence
 
 from asvsim import __version__, commands
 from asvsim.errors import AsvsimError
+
+#: What argparse should take for a negative number (a value, not an option): argparse's own
+#: pattern misses exponents (``--alt-m -5e3``) and ``-inf``/``-nan`` (refused later, by name).
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,13 +32,16 @@ def build_parser() -> argparse.ArgumentParser:
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         p = module.add_parser(sub)
+        p._negative_number_matcher = NEGATIVE_NUMBER  # argparse's private hook, same in 3.11-3.13
         p.set_defaults(_run=module.run)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit status."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     args = build_parser().parse_args(argv)
+    args._argv = argv  # the command line, recorded in each output folder's manifest.json
     try:
         return int(args._run(args) or 0)
     except AsvsimError as exc:

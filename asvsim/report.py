@@ -63,14 +63,34 @@ class RunEntry:
 
 
 def _json(path: Path) -> dict:
-    return json.loads(path.read_text()) if path.is_file() else {}
+    """The JSON object in ``path`` ({} when absent); ReportError, one line, when it is not one."""
+    if not path.is_file():
+        return {}
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ReportError(f"{path}: not UTF-8 text (binary data?), expected JSON") from None
+    except json.JSONDecodeError as exc:
+        raise ReportError(f"{path}: line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    if not isinstance(data, dict):
+        raise ReportError(f"{path}: expected a JSON object, found a {type(data).__name__}")
+    return data
+
+
+def _folder(d: str | os.PathLike, kind: str) -> Path:
+    p = Path(d)
+    if not p.exists():
+        raise ReportError(f"{p}: no such folder; pass folders written by asvsim {kind}")
+    if not p.is_dir():
+        raise ReportError(f"{p}: is a file, expected a folder written by asvsim {kind}")
+    return p
 
 
 def collect(run_dirs: list[str | os.PathLike]) -> list[RunEntry]:
     """Read every run folder (ReportError for one that is not an ``asvsim run`` output)."""
     runs = []
     for d in run_dirs:
-        p = Path(d)
+        p = _folder(d, "run")
         if not (p / "metrics.json").is_file():
             raise ReportError(f"{p}: not a run folder (no metrics.json); pass folders written by asvsim run")
         entry = RunEntry(p.name, p, _json(p / "metrics.json"))
@@ -266,12 +286,13 @@ def _html(md: str) -> str:
 def write_report(run_dirs: list, map_dirs: list, out_dir: str | os.PathLike) -> list[Path]:
     """Write ``report.md`` and ``report.html`` into ``out_dir``; returns their paths."""
     runs = collect(run_dirs)
-    maps = [Path(m) for m in map_dirs]
+    maps = [_folder(m, "map") for m in map_dirs]
     for m in maps:
         if not (m / "map_metrics.json").is_file():
             raise ReportError(
                 f"{m}: not a map folder (no map_metrics.json); pass folders written by asvsim map"
             )
+        _json(m / "map_metrics.json")  # a corrupt file is named now, not as a traceback later
     md, _ = markdown(runs, maps)
     out = Path(out_dir)
     with atomic_open(out / "report.md") as f:

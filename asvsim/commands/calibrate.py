@@ -13,6 +13,8 @@ import argparse
 import sys
 from typing import Any
 
+from asvsim.commands import add_output_options, check_output, output_folder
+
 #: Reference models offered (``asvsim.field.MODELS``; literal so the CLI starts without
 #: importing the field models, a test checks they agree).
 FIELD_MODELS = ("WMM2015", "WMM2020", "WMM2025", "IGRF")
@@ -29,7 +31,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("log", metavar="LOG.csv", help="survey log CSV (documented columns)")
     p.add_argument("--method", choices=list(METHODS), required=True, help="calibration method")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_output_options(p)
     p.add_argument("--date", metavar="YYYY-MM-DD", help="survey date for the reference model")
     p.add_argument("--model", choices=FIELD_MODELS, default="WMM2025", help="reference model")
     p.add_argument(
@@ -42,17 +44,34 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 
 def parse_reference(text: str):
-    """Three comma-separated finite numbers (nT) -> (3,) array."""
+    """Three comma-separated finite numbers (nT), each within +-MAX_FIELD_NT -> (3,) array."""
     import numpy as np
 
+    from asvsim.data.table import MAX_FIELD_NT
     from asvsim.errors import CalibrationError
 
-    try:
-        v = np.array([float(x) for x in text.split(",")])
-    except ValueError:
-        v = np.array([])
-    if v.shape != (3,) or not np.all(np.isfinite(v)) or not np.any(v):
-        raise CalibrationError(f"--reference-ned: expected three finite numbers X,Y,Z in nT, got {text!r}")
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise CalibrationError(f"--reference-ned: expected three numbers X,Y,Z in nT, got {text!r}")
+    v = []
+    for name, part in zip("XYZ", parts, strict=True):
+        try:
+            x = float(part)
+        except ValueError:
+            raise CalibrationError(f"--reference-ned: {name} {part.strip()!r} is not a number") from None
+        if np.isnan(x):
+            raise CalibrationError(f"--reference-ned: {name} is NaN")
+        if np.isinf(x):
+            raise CalibrationError(f"--reference-ned: {name} is infinite")
+        if abs(x) > MAX_FIELD_NT:
+            raise CalibrationError(
+                f"--reference-ned: {name} {x:g} nT is beyond +-{MAX_FIELD_NT:g} nT (Earth's field is "
+                "below 70000 nT; check the units)"
+            )
+        v.append(x)
+    v = np.array(v)
+    if not np.any(v):
+        raise CalibrationError("--reference-ned: the reference field is zero")
     return v
 
 
@@ -65,6 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from asvsim.data import SurveyLog, Truth
     from asvsim.errors import CalibrationWarning, FieldModelError, LogFormatError
 
+    check_output(args, inputs=(args.log, *((args.truth,) if args.truth else ())))
     log = SurveyLog.read_csv(args.log)
     ref = parse_reference(args.reference_ned) if args.reference_ned else None
     if ref is None and not args.date:
@@ -85,5 +105,6 @@ def run(args: argparse.Namespace) -> int:
     for w in caught:
         if issubclass(w.category, CalibrationWarning):
             print(f"asvsim calibrate: warning: {w.message}", file=sys.stderr)
-    write_calibration(cal, log, args.out, truth, log_name=args.log)
+    with output_folder(args, inputs=(args.log, *((args.truth,) if args.truth else ()))) as tmp:
+        write_calibration(cal, log, tmp, truth, log_name=args.log)
     return 0

@@ -4,7 +4,9 @@ Runs the five Jangseong survey tracks, calibrates each with the seed's 2d and 3d
 the attitude-aided affine method, merges the affine-calibrated tracks, maps them with the GP
 and the two baselines against the truth grid of the whole site, and writes the report:
 DIR/runs/<track>/ (with calibration/<method>/), DIR/map/<method>/, DIR/truth_grid.nc,
-DIR/report/report.html and report.md.
+DIR/report/report.html and report.md. DIR is written whole (a temporary folder beside it,
+renamed into place when complete); each output folder inside it has its own manifest.json, as
+the command that writes such a folder would leave.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import time
 import warnings
 from pathlib import Path
 
+from asvsim.commands import FORCE_HELP, OUT_HELP, check_output, output_folder
+
 TRACKS = tuple(f"jangseong_{i}" for i in range(1, 6))
 CAL_METHODS = ("2d", "3d", "affine")
 MAP_METHODS = ("gp", "linear", "spline")
@@ -23,7 +27,8 @@ MAP_INPUT_METHOD = "affine"
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run, calibrate, map and report the five Jangseong tracks")
-    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--out", default="out", metavar="DIR", help=f"{OUT_HELP} (default: out)")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument(
         "--scenarios",
         default=str(Path(__file__).resolve().parents[2] / "scenarios"),
@@ -51,22 +56,63 @@ def merged_truth_grid(results: list, out: Path) -> Path:
     return path
 
 
+def _relocate(tmp: Path, out: Path) -> None:
+    """Paths recorded in the text outputs (report links, inputs) name the final folder."""
+    old, new = str(tmp), str(out)
+    for p in tmp.rglob("*"):
+        if p.suffix in (".md", ".json") and p.is_file():
+            text = p.read_text()
+            if old in text:
+                from asvsim.io import atomic_open
+
+                with atomic_open(p) as f:
+                    f.write(text.replace(old, new))
+
+
 def run(args) -> int:
+    import asvsim
+    from asvsim.errors import ScenarioError
+
+    scen_dir = Path(args.scenarios)
+    if not scen_dir.is_dir():
+        raise ScenarioError(
+            f"--scenarios {scen_dir}: {'is a file' if scen_dir.exists() else 'no such folder'}"
+        )
+    scenarios = [asvsim.Scenario.load(scen_dir / f"{name}.toml") for name in TRACKS]  # all errors first
+    check_output(args, inputs=(scen_dir,))
+    from asvsim import __version__
+    from asvsim.io import write_manifest
+
+    with output_folder(args, inputs=(scen_dir,)) as tmp:
+        folders = _demo(scenarios, tmp)
+        _relocate(tmp, Path(args.out))
+        for d, what in folders:  # after the relocation: the checksums are of the final bytes
+            write_manifest(d, ["asvsim", "demo", *what.split()], __version__)
+    print(f"report: {Path(args.out) / 'report' / 'report.html'}")
+    return 0
+
+
+def _demo(scenarios: list, out: Path) -> list[tuple[Path, str]]:
+    """Run, calibrate, map and report into ``out``; returns the output folders made (with the
+    command each stands for), to receive a manifest.json."""
     import asvsim
     from asvsim.calibration.workflow import write_calibration
     from asvsim.errors import CalibrationWarning
     from asvsim.mapping.workflow import make_map, write_map_product
     from asvsim.report import write_report
 
+    folders: list[tuple[Path, str]] = []
+
+    def manifest(d: Path, what: str) -> None:
+        folders.append((d, what))
+
     t0 = time.perf_counter()
-    out = Path(args.out)
-    scen_dir = Path(args.scenarios)
-    scenarios = [asvsim.Scenario.load(scen_dir / f"{name}.toml") for name in TRACKS]  # all errors first
     run_dirs, results = [], []
     for s in scenarios:
         d = out / "runs" / s.name
         res = asvsim.simulate(s)
         res.write(d)
+        manifest(d, f"run {s.name}")
         run_dirs.append(d)
         results.append(res)
         m = res.metrics
@@ -90,6 +136,7 @@ def run(args) -> int:
             for w in caught:
                 print(f"asvsim demo: warning: {d.name} {method}: {w.message}", file=sys.stderr)
             write_calibration(cal, log, d / "calibration" / method, truth, log_name=d / "log.csv")
+            manifest(d / "calibration" / method, f"calibrate {d.name} --method {method}")
             if method == MAP_INPUT_METHOD:
                 calibrated.append(d / "calibration" / method / "calibrated.csv")
         _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)}", t0)
@@ -99,8 +146,10 @@ def run(args) -> int:
         md = out / "map" / method
         product = make_map([str(p) for p in calibrated], method=method, truth=str(truth))
         write_map_product(product, md)
+        manifest(md, f"map --method {method}")
         map_dirs.append(md)
         _step(f"map ({method}) of the merged {MAP_INPUT_METHOD}-calibrated tracks", t0)
-    paths = write_report(run_dirs, map_dirs, out / "report")
-    _step(f"report: {paths[1]}", t0)
-    return 0
+    write_report(run_dirs, map_dirs, out / "report")
+    manifest(out / "report", "report")
+    _step("report written", t0)
+    return folders

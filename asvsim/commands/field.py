@@ -36,21 +36,17 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _number(text: str, option: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise FieldModelError(f"{option} {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise FieldModelError(f"{option} {text!r} is not finite")
-    return value
+def _number(text: str, option: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+    from asvsim.commands import number
+
+    return number(text, option, lo, hi, FieldModelError)
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the field elements; raise FieldModelError on bad input."""
     b = reference_field(
-        _number(args.lat, "--lat"),
-        _number(args.lon, "--lon"),
+        _number(args.lat, "--lat", -90.0, 90.0),
+        _number(args.lon, "--lon", -180.0, 360.0),
         _number(args.alt_m, "--alt-m"),
         args.date,
         args.model,

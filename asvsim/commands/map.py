@@ -10,14 +10,17 @@ drops rows whose F_nT, D_deg or I_deg is not finite, and writes into DIR:
   ``--truth-grid``, errors against the truth;
 * ``figures/track_map.png`` and ``figures/map.png``.
 
-Everything is computed first and written into a temporary folder inside DIR, then moved
-into place: a failing run leaves DIR as it was.
+Every input and DIR are checked before the work; everything is written into a temporary folder
+beside DIR, renamed into place when complete: a failing or interrupted run leaves DIR as it was.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
+
+from asvsim.commands import add_output_options, check_output, output_folder
 
 #: Gridding methods offered (the keys of ``asvsim.mapping.GRIDDERS``; kept literal so the
 #: CLI starts without importing the mapping machinery, a test checks they agree).
@@ -34,7 +37,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Grid calibrated survey CSVs into F/D/I maps with uncertainty.",
     )
     p.add_argument("csv", nargs="+", help="calibrated CSV file(s) from asvsim calibrate")
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_options(p)
     p.add_argument(
         "--resolution-m", type=float, default=None, help="cell size in metres (default: automatic)"
     )
@@ -82,8 +85,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Build the map, its metrics and figures (:func:`asvsim.mapping.workflow.make_map`);
     write them into ``args.out``."""
+    from asvsim.errors import MappingError
     from asvsim.mapping.workflow import make_map, write_map_product
 
+    for opt in ("resolution_m", "mask_distance_m", "margin_m"):
+        v = getattr(args, opt)
+        name = "--" + opt.replace("_", "-")
+        if v is not None and not math.isfinite(v):
+            raise MappingError(f"{name} {v:g} is not finite")
+        if v is not None and (v < 0 or (v == 0 and opt != "margin_m")):
+            raise MappingError(f"{name} {v:g} must be {'>= 0' if opt == 'margin_m' else '> 0'}")
+    if args.utm_zone is not None and not 1 <= args.utm_zone <= 60:
+        raise MappingError(f"--utm-zone {args.utm_zone}: UTM zones are 1 to 60")
+    if args.seed < 0:
+        raise MappingError(f"--seed {args.seed}: must be >= 0")
+    inputs = (*args.csv, *((args.truth_grid,) if args.truth_grid else ()))
+    check_output(args, inputs=inputs)
+    if args.truth_grid:
+        from asvsim.data.table import read_text
+
+        p = Path(args.truth_grid)
+        if p.is_dir() or not p.exists():
+            read_text(p, "netCDF file")  # the one-line message for a folder or a missing file
     product = make_map(
         args.csv,
         method=args.method,
@@ -99,7 +122,8 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     out = Path(args.out)
-    write_map_product(product, out)
+    with output_folder(args, inputs=inputs) as tmp:
+        write_map_product(product, tmp)
     _summary(product.metrics, out)
     return 0
 

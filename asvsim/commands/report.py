@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
-from asvsim.report import write_report
+from asvsim.commands import add_output_options, check_output, output_folder
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
@@ -19,11 +20,17 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--map", action="append", default=[], metavar="MAP_DIR", help="a folder written by asvsim map"
     )
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_options(p)
     return p
 
 
 def run(args) -> int:
-    paths = write_report(args.runs, args.map, args.out)
-    print(f"report: {paths[1]}")
+    from asvsim.report import collect, write_report
+
+    inputs = (*args.runs, *args.map)
+    check_output(args, inputs=inputs)
+    collect(args.runs)  # every input error before any output
+    with output_folder(args, inputs=inputs) as tmp:
+        write_report(args.runs, args.map, tmp)
+    print(f"report: {Path(args.out) / 'report.html'}")
     return 0

@@ -6,13 +6,15 @@ from __future__ import annotations
 import argparse
 import sys
 
+from asvsim.commands import add_output_options, check_output, output_folder
+
 PROGRESS_MIN_STEPS = 20000
 
 
 def add_parser(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a mission scenario and write its track, metrics and figures")
     p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_options(p)
     p.add_argument("--seed", type=int, default=None, help="override the scenario seed")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return p
@@ -22,6 +24,11 @@ def run(args) -> int:
     from asvsim import Scenario, simulate
 
     scenario = Scenario.load(args.scenario)  # every input error surfaces before any output
+    if args.seed is not None and args.seed < 0:
+        from asvsim.errors import ScenarioError
+
+        raise ScenarioError(f"--seed {args.seed}: must be >= 0")
+    check_output(args, inputs=(args.scenario,))
     bar = None
     progress = None
     if not args.quiet:
@@ -37,7 +44,8 @@ def run(args) -> int:
     result = simulate(scenario, args.seed, progress)
     if bar is not None:
         bar.close()
-    result.write(args.out)
+    with output_folder(args, inputs=(args.scenario,)) as tmp:
+        result.write(tmp)
     if not args.quiet:
         m = result.metrics
         print(

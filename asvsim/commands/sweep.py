@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import os
 
+from asvsim.commands import add_output_options, check_output, output_folder
+
 EXECUTOR_HELP = "local: worker processes (default); dask: a Dask LocalCluster, or the cluster of --scheduler"
 NAVIGATION_HELP = (
     "scenario (default): as `asvsim run`, the EKF in the loop for sensor-equipped scenarios; "
@@ -19,7 +21,8 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="run the grid of scenario parameters x seeds (local processes or Dask)",
         description="Run the cartesian grid of dotted scenario keys times K seeds and write "
         "DIR/sweep.csv (one row per run) and DIR/figures/sweep_summary.png. Running the same "
-        "command again resumes: finished rows are kept, failed ones retried.",
+        "command again resumes: finished rows are kept, failed ones retried (the folder is then "
+        "replaced as a whole by the complete new one; an interrupted run leaves it as it was).",
     )
     p.add_argument("scenario", help="scenario TOML file")
     p.add_argument(
@@ -30,7 +33,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         help="dotted scenario key and its values (TOML scalars), repeatable",
     )
     p.add_argument("--seeds", type=int, default=1, help="seeds per grid point: scenario seed + 0..K-1")
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_options(p)
     p.add_argument("--executor", default=None, metavar="local|dask", help=EXECUTOR_HELP)
     p.add_argument(
         "--scheduler",
@@ -46,8 +49,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from pathlib import Path
+
     from asvsim.mission.scenario import Scenario
-    from asvsim.sweep import SweepError, parse_param, plan_sweep, run_sweep
+    from asvsim.sweep import EXECUTORS, MANIFEST, SWEEP_CSV, SweepError, parse_param, plan_sweep, run_sweep
+    from asvsim.sweep.missions import check_navigation_mode
+    from asvsim.sweep.output import existing_rows
 
     executor = args.executor or ("dask" if args.scheduler else "local")
     if args.scheduler and executor != "dask":
@@ -56,18 +63,32 @@ def run(args) -> int:
         raise SweepError(f"--workers {args.workers}: need at least 1")
     if args.runs_per_task is not None and args.runs_per_task < 1:
         raise SweepError(f"--runs-per-task {args.runs_per_task}: need at least 1")
+    if args.seeds < 1:
+        raise SweepError(f"--seeds {args.seeds}: need at least 1")
+    if executor not in EXECUTORS:
+        raise SweepError(f"--executor {executor!r}: allowed {', '.join(EXECUTORS)}")
+    check_navigation_mode(args.navigation)
+    check_output(args, inputs=(args.scenario,), markers=(MANIFEST,))
     scenario = Scenario.load(args.scenario)
     plan = plan_sweep(scenario, [parse_param(p) for p in args.param], args.seeds)  # all errors before any run
-    res = run_sweep(
-        plan,
-        args.out,
-        executor,
-        args.workers or os.cpu_count(),
-        args.scheduler,
-        args.runs_per_task,
-        progress=not args.quiet,
-        navigation=args.navigation,
-    )
+    try:  # a folder of another sweep, or an unreadable one: refused now
+        existing_rows(plan, Path(args.out), args.navigation)
+    except SweepError:
+        raise
+    except (ValueError, OSError, UnicodeDecodeError) as exc:
+        raise SweepError(f"{args.out}: cannot read the earlier sweep to resume it ({exc})") from None
+    # resume: the earlier rows are copied into the new folder, which replaces DIR when complete
+    with output_folder(args, (args.scenario,), (MANIFEST,), (SWEEP_CSV, MANIFEST)) as tmp:
+        res = run_sweep(
+            plan,
+            tmp,
+            executor,
+            args.workers or os.cpu_count(),
+            args.scheduler,
+            args.runs_per_task,
+            progress=not args.quiet,
+            navigation=args.navigation,
+        )
     if not args.quiet:
         print(
             f"{scenario.name}: {len(res.rows)} rows ({res.ran} run, {res.skipped} kept from {args.out}, "

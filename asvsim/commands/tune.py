@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from asvsim.commands import add_output_options, check_output, output_folder
+
 OBJECTIVE_HELP = (
     "metric to minimise, mean over the seeds: cross_track_rmse_m (default), heading_rmse_deg, energy_Wh, "
     "or weighted (the sum of the three, each relative to the scenario's own settings)"
@@ -27,7 +29,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
         "DIR/summary.json and DIR/figures/.",
     )
     p.add_argument("scenario", help="scenario TOML file")
-    p.add_argument("--out", required=True, help="output folder")
+    add_output_options(p)
     p.add_argument("--objective", default="cross_track_rmse_m", metavar="NAME", help=OBJECTIVE_HELP)
     p.add_argument("--budget", type=int, default=60, help="objective evaluations of the search")
     p.add_argument("--seeds", type=int, default=4, help="seeds per evaluation: scenario seed + 0..S-1")
@@ -43,10 +45,21 @@ def run(args) -> int:
     import numpy as np
 
     from asvsim.mission.scenario import Scenario
-    from asvsim.tuning import TuningError, tune, write_tuning
+    from asvsim.sweep.missions import check_navigation_mode
+    from asvsim.tuning import OPTIMISERS, TuningError, tune, write_tuning
+    from asvsim.tuning.objective import check_objective
 
     if args.workers is not None and args.workers < 1:
         raise TuningError(f"--workers {args.workers}: need at least 1")
+    if args.budget < 1 or args.seeds < 1:
+        raise TuningError(f"--budget {args.budget} and --seeds {args.seeds} must be at least 1")
+    if args.method not in OPTIMISERS:
+        raise TuningError(f"--method {args.method!r}: allowed {', '.join(OPTIMISERS)}")
+    check_objective(args.objective)
+    check_navigation_mode(args.navigation, TuningError)
+    if args.rng_seed < 0:
+        raise TuningError(f"--rng-seed {args.rng_seed}: must be >= 0")
+    check_output(args, inputs=(args.scenario,))
     scenario = Scenario.load(args.scenario)
     bar = None
     progress = None
@@ -65,7 +78,8 @@ def run(args) -> int:
     finally:
         if bar is not None:
             bar.close()
-    write_tuning(result, args.out)
+    with output_folder(args, inputs=(args.scenario,)) as tmp:
+        write_tuning(result, tmp)
     if not args.quiet:
         print(
             f"{scenario.name}: {args.objective} default {result.default_objective:.4g}, designed "

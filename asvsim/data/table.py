@@ -1,14 +1,18 @@
 """Numeric tables with named columns: CSV reading, validation and byte-stable writing.
 
 A :class:`Table` holds columns of equal length under their documented names (units in the
-name: ``time_s``, ``lat_deg``, ``mag_x_nT``). Readers validate: a missing file or header,
-missing required columns, ragged rows, and non-numeric or NaN values in required columns raise
-:class:`~asvsim.errors.LogFormatError` naming the file, the column and the first bad row.
+name: ``time_s``, ``lat_deg``, ``mag_x_nT``). Readers validate: a missing file, a folder,
+binary or non-UTF-8 data, another delimiter, a missing header or required column, ragged rows,
+non-numeric, empty, NaN or infinite values in required columns, physically absurd values
+(fields beyond +-200 000 nT, latitudes beyond the poles) and times that do not increase
+strictly raise :class:`~asvsim.errors.LogFormatError` naming the file, the column and the
+first bad row. A UTF-8 BOM and CRLF line ends are read as usual.
 """
 
 from __future__ import annotations
 
 import csv
+import io
 import os
 from collections.abc import Iterator, Mapping
 from pathlib import Path
@@ -20,9 +24,66 @@ from numpy.typing import ArrayLike, NDArray
 from asvsim.errors import LogFormatError
 from asvsim.io import atomic_open
 
+#: Largest magnitude accepted in a magnetic-field column (``*_nT``). Earth's main field is below
+#: 70 000 nT everywhere (about 67 000 nT near the south magnetic pole) and a vessel's distortion
+#: adds at most a few 10 000 nT at a hull-mounted sensor; a value beyond 200 000 nT is a unit or
+#: parsing error (a reading in pT, or a sentinel like 1e30), not a field.
+MAX_FIELD_NT = 2.0e5
+#: Accepted ranges of position columns, degrees (longitudes east, either -180..180 or 0..360).
+COLUMN_RANGES = {"lat_deg": (-90.0, 90.0), "lon_deg": (-180.0, 360.0)}
+#: Columns that must increase strictly from row to row.
+TIME_COLUMNS = ("time_s",)
+_SNIFF_BYTES = 8192
+
+
+def column_range(name: str) -> tuple[float, float] | None:
+    """The accepted [lo, hi] of column ``name`` (None: any finite value)."""
+    if name in COLUMN_RANGES:
+        return COLUMN_RANGES[name]
+    if name.endswith("_nT"):
+        return (-MAX_FIELD_NT, MAX_FIELD_NT)
+    return None
+
+
+def read_text(path: str | os.PathLike, what: str = "file") -> str:
+    """The UTF-8 text of ``path`` (a UTF-8 BOM dropped); LogFormatError, one line, for a missing
+    path, a folder, binary data or text in another encoding."""
+    path = Path(path)
+    if path.is_dir():
+        raise LogFormatError(f"{path}: is a folder, expected a {what}")
+    if not path.exists():
+        raise LogFormatError(f"{path}: no such file")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise LogFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    if b"\x00" in data[:_SNIFF_BYTES]:
+        raise LogFormatError(f"{path}: binary data (NUL bytes), expected a UTF-8 text {what}")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data[: exc.start].count(b"\n") + 1
+        raise LogFormatError(
+            f"{path}: line {line}: byte 0x{data[exc.start]:02x} is not UTF-8; asvsim reads UTF-8 text"
+        ) from None
+    return text
+
+
+def _delimiter_hint(header_line: str) -> str:
+    for sep, name in ((";", "semicolon"), ("\t", "tab")):
+        if header_line.count(sep) > header_line.count(","):
+            return f"the header looks {name}-delimited; asvsim reads comma-separated CSV"
+    return ""
+
+
+def _num(v: float) -> str:
+    return f"{float(v):g}"
+
 
 def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[str, NDArray]:
     """Read a numeric CSV with a header row into ``{column: float array}`` (file order kept).
+
+    The file must be UTF-8 text (a BOM is dropped; LF or CRLF line ends), comma-separated.
 
     Parameters
     ----------
@@ -39,24 +100,34 @@ def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[
     Raises
     ------
     LogFormatError
-        Missing file or header, missing required columns, ragged rows, or a required
-        column with a non-numeric or NaN value (the first offending row is named).
+        One line naming the file, and the row and column where there is one: a missing file, a
+        folder, binary or non-UTF-8 data, another delimiter, a missing header or required
+        column, ragged rows, a required column with a non-numeric, empty, NaN or infinite
+        value, a value outside its column's range (:func:`column_range`: latitudes in
+        [-90, 90], longitudes in [-180, 360], ``*_nT`` within +-:data:`MAX_FIELD_NT`), or a
+        ``time_s`` column that does not increase strictly.
     """
     path = Path(path)
-    if not path.is_file():
-        raise LogFormatError(f"{path}: no such file")
-    with open(path, newline="") as f:
-        reader = csv.reader(f)
-        try:
-            header = [h.strip() for h in next(reader)]
-        except StopIteration:
-            raise LogFormatError(f"{path}: empty file, expected a header row") from None
+    text = read_text(path, "CSV file")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
+        header = [h.strip() for h in next(reader)]
+    except StopIteration:
+        raise LogFormatError(f"{path}: empty file, expected a header row") from None
+    except csv.Error as exc:
+        raise LogFormatError(f"{path}: line 1: not CSV ({exc})") from None
+    hint = _delimiter_hint(text.splitlines()[0] if text else "")
+    try:
         rows = [r for r in reader if r and any(c.strip() for c in r)]
+    except csv.Error as exc:
+        raise LogFormatError(f"{path}: line {reader.line_num}: not CSV ({exc})") from None
     if len(set(header)) != len(header):
         dup = sorted({h for h in header if header.count(h) > 1})
         raise LogFormatError(f"{path}: duplicate column(s) {', '.join(dup)}")
     missing = [c for c in required if c not in header]
     if missing:
+        if hint:
+            raise LogFormatError(f"{path}: {hint}")
         raise LogFormatError(f"{path}: missing column(s) {', '.join(missing)}")
     for i, r in enumerate(rows):
         if len(r) != len(header):
@@ -73,12 +144,35 @@ def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[
             except ValueError:
                 if name in required:
                     raise LogFormatError(
-                        f"{path}: column {name}, row {j + 2}: {cell!r} is not a number"
+                        f"{path}: column {name}, row {j + 2}: {cell.strip()!r} is not a number"
                     ) from None
                 vals[j] = np.nan
         if name in required and not np.all(np.isfinite(vals)):
             j = int(np.flatnonzero(~np.isfinite(vals))[0])
-            raise LogFormatError(f"{path}: column {name}, row {j + 2}: NaN or empty value")
+            what = (
+                "empty value" if not raw[j].strip()
+                else "NaN value" if np.isnan(vals[j])
+                else f"infinite value ({raw[j].strip()})"
+            )  # fmt: skip
+            raise LogFormatError(f"{path}: column {name}, row {j + 2}: {what}")
+        bounds = column_range(name)
+        if bounds is not None:
+            lo, hi = bounds
+            bad = np.isinf(vals) | (np.isfinite(vals) & ((vals < lo) | (vals > hi)))
+            if bad.any():
+                j = int(np.flatnonzero(bad)[0])
+                raise LogFormatError(
+                    f"{path}: column {name}, row {j + 2}: {_num(vals[j])} is outside [{_num(lo)}, {_num(hi)}]"
+                )
+        if name in TIME_COLUMNS and np.all(np.isfinite(vals)) and len(vals) > 1:
+            step = np.diff(vals)
+            if np.any(step <= 0):
+                j = int(np.flatnonzero(step <= 0)[0]) + 1
+                raise LogFormatError(
+                    f"{path}: column {name}, row {j + 2}: {_num(vals[j])} does not follow "
+                    f"{_num(vals[j - 1])} of the row before; times must increase strictly "
+                    "(sort the file, and remove duplicate rows)"
+                )
         out[name] = vals
     return out
 
