@@ -18,12 +18,13 @@ from asvsim.commands import add_output_options, check_output, output_folder
 #: Reference models offered (``asvsim.field.MODELS``; literal so the CLI starts without
 #: importing the field models, a test checks they agree).
 FIELD_MODELS = ("WMM2015", "WMM2020", "WMM2025", "IGRF")
+#: Calibration methods offered (the keys of ``asvsim.calibration.METHODS``; literal for the same
+#: reason, tests/test_bad_input.py checks they agree).
+METHODS = ("2d", "3d", "affine", "ellipsoid", "joint")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``calibrate``."""
-    from asvsim.calibration import METHODS
-
     p = subparsers.add_parser(
         "calibrate",
         help="calibrate a survey log's magnetometer",

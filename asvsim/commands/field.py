@@ -5,9 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from asvsim.commands.calibrate import FIELD_MODELS as MODELS  # literal: no numba at start-up
 from asvsim.errors import FieldModelError
-from asvsim.field.reference import MODELS, reference_field
-from asvsim.frames import field_elements
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -44,6 +43,9 @@ def _number(text: str, option: str, lo: float = -math.inf, hi: float = math.inf)
 
 def run(args: argparse.Namespace) -> int:
     """Print the field elements; raise FieldModelError on bad input."""
+    from asvsim.field.reference import reference_field
+    from asvsim.frames import field_elements
+
     b = reference_field(
         _number(args.lat, "--lat", -90.0, 90.0),
         _number(args.lon, "--lon", -180.0, 360.0),
