@@ -21,9 +21,16 @@ from asvsim.errors import AsvsimError
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser with usage errors on one line, as every other error of the CLI."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every discovered sub-command registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="asvsim",
         description="Testbed for autonomous surface vehicles that map the geomagnetic field.",
     )
@@ -40,7 +47,10 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the process exit status."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (printed on one line)
+        return exc.code if isinstance(exc.code, int) else 2
     args._argv = argv  # the command line, recorded in each output folder's manifest.json
     try:
         return int(args._run(args) or 0)

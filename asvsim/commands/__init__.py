@@ -72,3 +72,11 @@ def number(
     if not lo <= value <= hi:
         raise err(f"{option} {value:g} is outside [{lo:g}, {hi:g}]")
     return value
+
+
+def check_scenario_file(path: str) -> None:
+    """A scenario path that is a folder, missing, binary or not UTF-8: the one-line error now."""
+    from asvsim.data.table import read_text
+    from asvsim.errors import ScenarioError
+
+    read_text(path, "scenario TOML file", ScenarioError)

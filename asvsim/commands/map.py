@@ -101,12 +101,12 @@ def run(args: argparse.Namespace) -> int:
         raise MappingError(f"--seed {args.seed}: must be >= 0")
     inputs = (*args.csv, *((args.truth_grid,) if args.truth_grid else ()))
     check_output(args, inputs=inputs)
-    if args.truth_grid:
-        from asvsim.data.table import read_text
+    if args.truth_grid:  # read now: a bad grid is named before the gridding, not after it
+        from asvsim.data import read_grid
 
-        p = Path(args.truth_grid)
-        if p.is_dir() or not p.exists():
-            read_text(p, "netCDF file")  # the one-line message for a folder or a missing file
+        if Path(args.truth_grid).is_dir():
+            raise MappingError(f"--truth-grid {args.truth_grid}: is a folder, expected a netCDF grid file")
+        read_grid(args.truth_grid)
     product = make_map(
         args.csv,
         method=args.method,

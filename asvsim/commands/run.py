@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from asvsim.commands import add_output_options, check_output, output_folder
+from asvsim.commands import add_output_options, check_output, check_scenario_file, output_folder
 
 PROGRESS_MIN_STEPS = 20000
 
@@ -23,6 +23,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
 def run(args) -> int:
     from asvsim import Scenario, simulate
 
+    check_scenario_file(args.scenario)
     scenario = Scenario.load(args.scenario)  # every input error surfaces before any output
     if args.seed is not None and args.seed < 0:
         from asvsim.errors import ScenarioError

@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from asvsim.commands import add_output_options, check_output, output_folder
+from asvsim.commands import add_output_options, check_output, check_scenario_file, output_folder
 
 EXECUTOR_HELP = "local: worker processes (default); dask: a Dask LocalCluster, or the cluster of --scheduler"
 NAVIGATION_HELP = (
@@ -69,6 +69,7 @@ def run(args) -> int:
         raise SweepError(f"--executor {executor!r}: allowed {', '.join(EXECUTORS)}")
     check_navigation_mode(args.navigation)
     check_output(args, inputs=(args.scenario,), markers=(MANIFEST,))
+    check_scenario_file(args.scenario)
     scenario = Scenario.load(args.scenario)
     plan = plan_sweep(scenario, [parse_param(p) for p in args.param], args.seeds)  # all errors before any run
     try:  # a folder of another sweep, or an unreadable one: refused now

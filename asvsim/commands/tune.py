@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from asvsim.commands import add_output_options, check_output, output_folder
+from asvsim.commands import add_output_options, check_output, check_scenario_file, output_folder
 
 OBJECTIVE_HELP = (
     "metric to minimise, mean over the seeds: cross_track_rmse_m (default), heading_rmse_deg, energy_Wh, "
@@ -60,6 +60,7 @@ def run(args) -> int:
     if args.rng_seed < 0:
         raise TuningError(f"--rng-seed {args.rng_seed}: must be >= 0")
     check_output(args, inputs=(args.scenario,))
+    check_scenario_file(args.scenario)
     scenario = Scenario.load(args.scenario)
     bar = None
     progress = None

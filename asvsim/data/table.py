@@ -45,25 +45,25 @@ def column_range(name: str) -> tuple[float, float] | None:
     return None
 
 
-def read_text(path: str | os.PathLike, what: str = "file") -> str:
-    """The UTF-8 text of ``path`` (a UTF-8 BOM dropped); LogFormatError, one line, for a missing
-    path, a folder, binary data or text in another encoding."""
+def read_text(path: str | os.PathLike, what: str = "file", error: type = LogFormatError) -> str:
+    """The UTF-8 text of ``path`` (a UTF-8 BOM dropped); ``error`` (LogFormatError), one line,
+    for a missing path, a folder, binary data or text in another encoding."""
     path = Path(path)
     if path.is_dir():
-        raise LogFormatError(f"{path}: is a folder, expected a {what}")
+        raise error(f"{path}: is a folder, expected a {what}")
     if not path.exists():
-        raise LogFormatError(f"{path}: no such file")
+        raise error(f"{path}: no such file")
     try:
         data = path.read_bytes()
     except OSError as exc:
-        raise LogFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from None
     if b"\x00" in data[:_SNIFF_BYTES]:
-        raise LogFormatError(f"{path}: binary data (NUL bytes), expected a UTF-8 text {what}")
+        raise error(f"{path}: binary data (NUL bytes), expected a UTF-8 text {what}")
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         line = data[: exc.start].count(b"\n") + 1
-        raise LogFormatError(
+        raise error(
             f"{path}: line {line}: byte 0x{data[exc.start]:02x} is not UTF-8; asvsim reads UTF-8 text"
         ) from None
     return text
