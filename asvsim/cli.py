@@ -17,8 +17,10 @@ from asvsim import __version__, commands
 from asvsim.errors import AsvsimError
 
 #: What argparse should take for a negative number (a value, not an option): argparse's own
-#: pattern misses exponents (``--alt-m -5e3``) and ``-inf``/``-nan`` (refused later, by name).
-NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|infinity|nan)$", re.IGNORECASE)
+#: pattern misses exponents (``--alt-m -5e3``), ``-inf``/``-nan`` (refused later, by name) and
+#: comma lists that start with a negative number (``--reference-ned -4000,300,39000``).
+_NUM = r"(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?|inf|infinity|nan"
+NEGATIVE_NUMBER = re.compile(rf"^-({_NUM})(\s*,\s*[-+]?({_NUM}))*$", re.IGNORECASE)
 
 
 class _Parser(argparse.ArgumentParser):

@@ -103,6 +103,18 @@ def collect(run_dirs: list[str | os.PathLike]) -> list[RunEntry]:
     return runs
 
 
+def collect_maps(map_dirs: list[str | os.PathLike]) -> list[Path]:
+    """The map folders, checked (ReportError for one that is not an ``asvsim map`` output)."""
+    maps = [_folder(m, "map") for m in map_dirs]
+    for m in maps:
+        if not (m / "map_metrics.json").is_file():
+            raise ReportError(
+                f"{m}: not a map folder (no map_metrics.json); pass folders written by asvsim map"
+            )
+        _json(m / "map_metrics.json")  # a corrupt file is named now, not as a traceback later
+    return maps
+
+
 def _fmt(v) -> str:
     if isinstance(v, float):
         return f"{v:.4g}"
@@ -286,13 +298,7 @@ def _html(md: str) -> str:
 def write_report(run_dirs: list, map_dirs: list, out_dir: str | os.PathLike) -> list[Path]:
     """Write ``report.md`` and ``report.html`` into ``out_dir``; returns their paths."""
     runs = collect(run_dirs)
-    maps = [_folder(m, "map") for m in map_dirs]
-    for m in maps:
-        if not (m / "map_metrics.json").is_file():
-            raise ReportError(
-                f"{m}: not a map folder (no map_metrics.json); pass folders written by asvsim map"
-            )
-        _json(m / "map_metrics.json")  # a corrupt file is named now, not as a traceback later
+    maps = collect_maps(map_dirs)
     md, _ = markdown(runs, maps)
     out = Path(out_dir)
     with atomic_open(out / "report.md") as f:

@@ -25,11 +25,12 @@ def add_parser(sub) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from asvsim.report import collect, write_report
+    from asvsim.report import collect, collect_maps, write_report
 
     inputs = (*args.runs, *args.map)
     check_output(args, inputs=inputs)
     collect(args.runs)  # every input error before any output
+    collect_maps(args.map)
     with output_folder(args, inputs=inputs) as tmp:
         write_report(args.runs, args.map, tmp)
     print(f"report: {Path(args.out) / 'report.html'}")
