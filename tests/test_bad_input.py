@@ -670,3 +670,84 @@ def test_empty_existing_folder_is_used(base, tmp_path, capsys):
     out.mkdir()
     code, err = call(expand([*CAL, "--out", str(out)], base), capsys)
     assert code == 0, err and (out / "calibrated.csv").is_file()
+
+
+@pytest.fixture(scope="module")
+def short_scenario(tmp_path_factory) -> Path:
+    """calm_lawnmower cut to 30 s, its plan path made absolute."""
+    from asvsim.mission.scenario import Scenario
+    from asvsim.mission.toml_io import dumps
+
+    base = Scenario.load(CALM)
+    raw = {k: v for k, v in base.raw.items() if k != "world"}
+    raw["scenario"] = {**raw["scenario"], "max_duration_s": 30.0, "name": "short"}
+    plan = (Path(CALM).parent / raw["mission"]["plan"]).resolve()
+    raw["mission"] = {**raw["mission"], "plan": str(plan)}
+    path = tmp_path_factory.mktemp("scen") / "short.toml"
+    path.write_text(dumps(raw))
+    return path
+
+
+@pytest.mark.parametrize("calls", [1, 2])
+def test_interrupted_run_leaves_the_old_folder_or_nothing(
+    calls, short_scenario, tmp_path, capsys, monkeypatch
+):
+    """`asvsim run` stopped after its first (track.csv) or second file: over a complete folder
+    the old one is left whole; into a new folder nothing is left."""
+    import asvsim.data.table
+    import asvsim.io
+
+    out = tmp_path / "run"
+    assert main(["run", str(short_scenario), "--out", str(out), "--quiet"]) == 0
+    old = listing(out)
+    with monkeypatch.context() as m:
+        real = asvsim.io.atomic_path
+        count = {"n": 0}
+
+        import contextlib
+
+        @contextlib.contextmanager
+        def atomic_path(path):
+            with real(path) as tmp:
+                yield tmp
+            count["n"] += 1
+            if count["n"] >= calls:
+                raise KeyboardInterrupt
+
+        m.setattr(asvsim.io, "atomic_path", atomic_path)
+        code, err = call(["run", str(short_scenario), "--out", str(out), "--seed", "7", "--quiet"], capsys)
+        assert code == 130 and listing(out) == old
+        count["n"] = 0
+        code, err = call(["run", str(short_scenario), "--out", str(tmp_path / "new"), "--quiet"], capsys)
+        assert code == 130 and not (tmp_path / "new").exists()
+    assert leftovers(tmp_path) == []
+    # a complete re-run with another seed replaces the folder: track.csv of the new seed
+    assert main(["run", str(short_scenario), "--out", str(out), "--seed", "7", "--quiet"]) == 0
+    assert (out / "track.csv").read_bytes() != old["track.csv"]
+    man = json.loads((out / MANIFEST_NAME).read_text())
+    assert "--seed" in man["command"] and {f["path"] for f in man["files"]} == set(listing(out)) - {
+        MANIFEST_NAME
+    }
+
+
+def test_sweep_resumes_through_the_cli_and_replaces_the_folder_whole(short_scenario, tmp_path, capsys):
+    out = tmp_path / "sweep"
+    args = [
+        "sweep",
+        str(short_scenario),
+        "--navigation",
+        "perfect",
+        "--workers",
+        "1",
+        "--quiet",
+        "--out",
+        str(out),
+    ]
+    assert main([*args, "--param", "control.heading_kp=300"]) == 0
+    first = (out / "sweep.csv").read_text().splitlines()
+    assert len(first) == 2 and (out / MANIFEST_NAME).is_file()
+    code, err = call([*args, "--param", "control.heading_kp=300,400"], capsys)
+    assert code == 0, err
+    rows = (out / "sweep.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[1] == first[1]  # the finished row kept, not run again
+    assert leftovers(tmp_path) == []

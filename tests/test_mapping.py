@@ -7,13 +7,13 @@ import json
 import numpy as np
 import pytest
 import xarray as xr
-from asvsim.mission.surveylog import write_table
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pyproj import CRS
 from scipy.spatial.distance import cdist
 
 from asvsim.cli import main
+from asvsim.data import write_table
 from asvsim.errors import MappingError
 from asvsim.geo import UTMProjection
 from asvsim.mapping import (
