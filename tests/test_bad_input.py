@@ -674,15 +674,13 @@ def test_empty_existing_folder_is_used(base, tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def short_scenario(tmp_path_factory) -> Path:
-    """calm_lawnmower cut to 30 s, its plan path made absolute."""
+    """calm_lawnmower cut to 30 s, without its [world] (no sensors: fast)."""
     from asvsim.mission.scenario import Scenario
     from asvsim.mission.toml_io import dumps
 
     base = Scenario.load(CALM)
     raw = {k: v for k, v in base.raw.items() if k != "world"}
     raw["scenario"] = {**raw["scenario"], "max_duration_s": 30.0, "name": "short"}
-    plan = (Path(CALM).parent / raw["mission"]["plan"]).resolve()
-    raw["mission"] = {**raw["mission"], "plan": str(plan)}
     path = tmp_path_factory.mktemp("scen") / "short.toml"
     path.write_text(dumps(raw))
     return path
@@ -721,9 +719,10 @@ def test_interrupted_run_leaves_the_old_folder_or_nothing(
         code, err = call(["run", str(short_scenario), "--out", str(tmp_path / "new"), "--quiet"], capsys)
         assert code == 130 and not (tmp_path / "new").exists()
     assert leftovers(tmp_path) == []
-    # a complete re-run with another seed replaces the folder: track.csv of the new seed
+    # a complete re-run replaces the folder whole: a file the new run does not write is gone
+    (out / "figures" / "from_an_older_version.png").write_bytes(b"x")
     assert main(["run", str(short_scenario), "--out", str(out), "--seed", "7", "--quiet"]) == 0
-    assert (out / "track.csv").read_bytes() != old["track.csv"]
+    assert not (out / "figures" / "from_an_older_version.png").exists()
     man = json.loads((out / MANIFEST_NAME).read_text())
     assert "--seed" in man["command"] and {f["path"] for f in man["files"]} == set(listing(out)) - {
         MANIFEST_NAME
