@@ -750,3 +750,37 @@ def test_sweep_resumes_through_the_cli_and_replaces_the_folder_whole(short_scena
     rows = (out / "sweep.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[1] == first[1]  # the finished row kept, not run again
     assert leftovers(tmp_path) == []
+
+
+@pytest.mark.slow
+def test_demo_writes_one_whole_folder_with_a_manifest_in_each_output(tmp_path, monkeypatch, capsys):
+    """Two Jangseong tracks cut to 400 s, one calibration and one map method (about 2 minutes)."""
+    import hashlib
+
+    import asvsim.commands.demo as demo
+    from asvsim.mission.scenario import Scenario
+    from asvsim.mission.toml_io import dumps
+
+    monkeypatch.setattr(demo, "TRACKS", ("jangseong_1", "jangseong_2"))
+    monkeypatch.setattr(demo, "CAL_METHODS", ("affine",))
+    monkeypatch.setattr(demo, "MAP_METHODS", ("linear",))
+    scen = tmp_path / "scen"
+    scen.mkdir()
+    for n in demo.TRACKS:
+        raw = dict(Scenario.load(ROOT / "scenarios" / f"{n}.toml").raw)
+        raw["scenario"] = {**raw["scenario"], "max_duration_s": 400.0}
+        raw["mission"] = {
+            **raw["mission"],
+            "plan": str((ROOT / "scenarios" / raw["mission"]["plan"]).resolve()),
+        }
+        (scen / f"{n}.toml").write_text(dumps(raw))
+    out = tmp_path / "demo"
+    assert main(["demo", "--scenarios", str(scen), "--out", str(out)]) == 0, capsys.readouterr().err
+    manifests = sorted(str(p.parent.relative_to(out)) for p in out.rglob(MANIFEST_NAME))
+    runs = [f"runs/jangseong_{i}{sub}" for i in (1, 2) for sub in ("", "/calibration/affine")]
+    assert manifests == [".", "map/linear", "report", *runs]
+    for m in out.rglob(MANIFEST_NAME):
+        for f in json.loads(m.read_text())["files"]:
+            assert hashlib.sha256((m.parent / f["path"]).read_bytes()).hexdigest() == f["sha256"]
+    assert ".partial" not in (out / "report" / "report.md").read_text()
+    assert leftovers(tmp_path) == []
