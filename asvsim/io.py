@@ -91,8 +91,6 @@ def write_netcdf(ds: Any, path: str | os.PathLike) -> None:
 #: each file), by which command line and asvsim version. Its presence marks a folder that a
 #: command may replace as a whole without ``--force``.
 MANIFEST_NAME = "manifest.json"
-#: Folders of other asvsim writers that may be replaced as well (sweep folders before manifests).
-LEGACY_MARKERS = ("sweep.json",)
 
 
 def _dir_mode() -> int:
