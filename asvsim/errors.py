@@ -58,6 +58,11 @@ class ModelValidityError(FieldModelError):
         self.problem = " ".join(str(problem).split())
 
 
+class OutputError(AsvsimError):
+    """An output folder cannot be written: it is a file, lies under one, is not writable, holds
+    an input, or is a non-empty folder not written by asvsim (without ``--force``)."""
+
+
 class NotFittedError(AsvsimError, AttributeError):
     """An estimator (calibrator, gridder) was used before ``fit``.
 

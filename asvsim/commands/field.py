@@ -39,14 +39,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _number(text: str, option: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise FieldModelError(f"{option} {text!r} is not a number") from None
-    if not math.isfinite(value):
-        raise FieldModelError(f"{option} {text!r} is not finite")
-    return value
+def _number(text: str, option: str, lo: float = -math.inf, hi: float = math.inf) -> float:
+    from asvsim.commands import number
+
+    return number(text, option, lo, hi, FieldModelError)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -55,7 +51,9 @@ def run(args: argparse.Namespace) -> int:
     from asvsim.field.reference import reference_field, resolve_model
     from asvsim.frames import field_elements
 
-    lat, lon, alt = _number(args.lat, "--lat"), _number(args.lon, "--lon"), _number(args.alt_m, "--alt-m")
+    lat = _number(args.lat, "--lat", -90.0, 90.0)
+    lon = _number(args.lon, "--lon", -180.0, 360.0)
+    alt = _number(args.alt_m, "--alt-m")
     try:
         b = reference_field(
             lat, lon, alt, args.date, args.model, allow_extrapolation=args.allow_extrapolation
