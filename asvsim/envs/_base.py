@@ -69,6 +69,12 @@ def check_action(
     return out.reshape(-1, *space.shape), n_clipped
 
 
+@kernel(inline="always")
+def clip(v, lo, hi):
+    """``v`` limited to [lo, hi] (the kernels' observation scaling)."""
+    return min(max(v, lo), hi)
+
+
 @kernel
 def _clip_rows(a, low, high, out, n_clipped):
     """One pass over an (rows, d) action batch: clip to [low, high] into ``out``, count the

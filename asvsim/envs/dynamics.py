@@ -1,12 +1,11 @@
-"""Vessel side of an environment step, built from the mission's own kernels.
+"""Vessel side of an environment step: the missions' closed-loop step over a control period.
 
-One control period of an environment step integrates ``n_sub`` RK4 steps of ``dt`` seconds
-(default 5 x 0.05 s = 0.25 s, a 4 Hz agent). The loop is the one of
-:func:`asvsim.mission.kernel.run_closed_loop` for one vessel: disturbances from
-:mod:`asvsim.vessel.disturbances`, the heading PD, speed PI and yaw-first allocation of
-:mod:`asvsim.control.laws` at every integration step (or direct thruster commands held over
-the period), and :func:`asvsim.vessel.integrator.rk4_step`. The controller reads the true
-state (perfect navigation), as missions do with ``use_nav`` off.
+One control period of an environment step integrates ``n_sub`` steps of ``dt`` seconds
+(default 5 x 0.05 s = 0.25 s, a 4 Hz agent), each one call of the step the missions fly,
+:func:`asvsim.control.step.control_and_integrate`: the current lookup, the heading PD, speed
+PI and yaw-first allocation of :mod:`asvsim.control.laws` at every integration step (or direct
+thruster commands held over the period), the wave load, the wind and one RK4 step. The
+controller reads the true state (perfect navigation), as missions do with ``use_nav`` off.
 
 :func:`vessel_rows` builds the parameter rows (vessel, control, guidance) from a vessel preset
 and the mission schema's defaults, so an environment's craft and controller are the ones a
@@ -15,19 +14,13 @@ default scenario flies.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
 
 from asvsim.config import defaults
-from asvsim.control.laws import (
-    CONTROL_KEYS,
-    allocate,
-    control_params,
-    heading_pd,
-    speed_pi,
-)
+from asvsim.control.laws import CONTROL_KEYS, control_params
+from asvsim.control.step import control_and_integrate
 from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import (
     GUIDANCE_KEYS,
@@ -35,9 +28,7 @@ from asvsim.guidance.laws import (
     guidance_params,
 )
 from asvsim.jit import kernel
-from asvsim.vessel.disturbances import Environment, current_velocity, draw_tables, wave_load, wind_velocity
-from asvsim.vessel.integrator import rk4_step
-from asvsim.vessel.layout import X_E, X_N, X_PSI, X_R, X_U
+from asvsim.vessel.disturbances import Environment, draw_tables
 from asvsim.vessel.pack import pack_vessel
 from asvsim.vessel.params import Coefficients, VesselParams, derive_coefficients, get_preset
 
@@ -86,17 +77,8 @@ def advance_period(
         Episode time at the end of the period (s).
     """
     for j in range(n_sub):
-        t = t0 + j * dt
-        psi = xi[X_PSI]
-        cur_n, cur_e = current_velocity(t, sci, currenti)
-        if use_ctrl:
-            u_g = xi[X_U] + math.cos(psi) * cur_n + math.sin(psi) * cur_e
-            n_cmd = heading_pd(psi_d, psi, xi[X_R], cpi)
-            x_cmd = speed_pi(u_d, u_g, cpi, csi, dt)
-            cmd_p, cmd_s = allocate(x_cmd, n_cmd, u_g, pvi)
-        wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sci, wavesi)
-        wind_n, wind_e = wind_velocity(t, sci, gustsi)
-        rk4_step(xi, pvi, dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
+        control_and_integrate(xi, pvi, cpi, csi, sci, wavesi, gustsi, currenti, t0 + j * dt, dt,
+                              use_ctrl, False, psi_d, u_d, 0.0, 0.0, 0.0, cmd_p, cmd_s, k4, tmp)  # fmt: skip
     return t0 + n_sub * dt
 
 

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from asvsim.envs._base import clip
 from asvsim.envs.dynamics import advance_period
 from asvsim.envs.mapfilter import bilinear, local_update, point_in_polygon, write_patch
 from asvsim.envs.noise import normal_at
@@ -42,11 +43,6 @@ TERM_NONE, TERM_LEFT_AREA, TERM_GROUNDED, TERM_BATTERY = 0, 1, 2, 3
 (O_U, O_V, O_R, O_SIN, O_COS, O_N, O_E, O_Z, O_GRAD, O_ENERGY, O_TIME) = range(11)
 N_STATE_OBS = 11
 GRAD_EPS_M = 1e-6
-
-
-@kernel(inline="always")
-def _clip(v, lo, hi):
-    return min(max(v, lo), hi)
 
 
 @kernel(inline="always")
@@ -102,19 +98,19 @@ def observe_row(i, x, mean, var, water, ss, sp, obs):
     """Write environment i's observation row (layout O_* then the two patches)."""
     o = obs[i]
     xi = x[i]
-    o[O_U] = _clip(xi[X_U] / sp[SP_U_SCALE], -1.0, 1.0)
-    o[O_V] = _clip(xi[X_V] / sp[SP_V_SCALE], -1.0, 1.0)
-    o[O_R] = _clip(xi[X_R] / sp[SP_R_SCALE], -1.0, 1.0)
+    o[O_U] = clip(xi[X_U] / sp[SP_U_SCALE], -1.0, 1.0)
+    o[O_V] = clip(xi[X_V] / sp[SP_V_SCALE], -1.0, 1.0)
+    o[O_R] = clip(xi[X_R] / sp[SP_R_SCALE], -1.0, 1.0)
     o[O_SIN] = math.sin(xi[X_PSI])
     o[O_COS] = math.cos(xi[X_PSI])
-    o[O_N] = _clip(2.0 * (xi[X_N] - sp[SP_N0]) / (sp[SP_N1] - sp[SP_N0]) - 1.0, -1.0, 1.0)
-    o[O_E] = _clip(2.0 * (xi[X_E] - sp[SP_E0]) / (sp[SP_E1] - sp[SP_E0]) - 1.0, -1.0, 1.0)
+    o[O_N] = clip(2.0 * (xi[X_N] - sp[SP_N0]) / (sp[SP_N1] - sp[SP_N0]) - 1.0, -1.0, 1.0)
+    o[O_E] = clip(2.0 * (xi[X_E] - sp[SP_E0]) / (sp[SP_E1] - sp[SP_E0]) - 1.0, -1.0, 1.0)
     sigma = math.sqrt(sp[SP_PRIOR_VAR])
     zc = sp[SP_Z_CLIP]
-    o[O_Z] = _clip(ss[i, SS_Z] / sigma, -zc, zc)
-    o[O_GRAD] = _clip(ss[i, SS_GRAD] * sp[SP_CORR] / sigma, -zc, zc)
-    o[O_ENERGY] = _clip(1.0 - xi[X_EJ] / sp[SP_EBUDGET], 0.0, 1.0)
-    o[O_TIME] = _clip(1.0 - ss[i, SS_T] / sp[SP_TLIMIT], 0.0, 1.0)
+    o[O_Z] = clip(ss[i, SS_Z] / sigma, -zc, zc)
+    o[O_GRAD] = clip(ss[i, SS_GRAD] * sp[SP_CORR] / sigma, -zc, zc)
+    o[O_ENERGY] = clip(1.0 - xi[X_EJ] / sp[SP_EBUDGET], 0.0, 1.0)
+    o[O_TIME] = clip(1.0 - ss[i, SS_T] / sp[SP_TLIMIT], 0.0, 1.0)
     write_patch(
         mean[i],
         var[i],

@@ -14,6 +14,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from asvsim.envs._base import clip
 from asvsim.envs.dynamics import advance_period
 from asvsim.guidance.laws import S_CT, S_DONE, S_K, S_PE, S_PN, S_PSI_D, guidance_tick, wrap
 from asvsim.jit import kernel
@@ -35,11 +36,6 @@ TERM_NONE, TERM_COMPLETED, TERM_LOST = 0, 1, 2
 N_OBS = 15
 
 
-@kernel(inline="always")
-def _clip(v, lo, hi):
-    return min(max(v, lo), hi)
-
-
 @kernel
 def path_coordinate(i, x, gs, wp, n_wp, cum):
     """Distance along the plan (m): completed legs plus the projection on the current leg."""
@@ -52,7 +48,7 @@ def path_coordinate(i, x, gs, wp, n_wp, cum):
     if length == 0.0:
         return cum[i, k]
     proj = ((x[i, X_N] - pn) * dn + (x[i, X_E] - pe) * de) / length
-    return cum[i, k - 1] + _clip(proj, 0.0, length)
+    return cum[i, k - 1] + clip(proj, 0.0, length)
 
 
 @kernel
@@ -61,17 +57,17 @@ def observe_row(i, x, gs, wp, n_wp, ts, tp, obs):
     o = obs[i]
     xi = x[i]
     psi = xi[X_PSI]
-    o[O_U] = _clip(xi[X_U] / tp[TP_U_SCALE], -1.0, 1.0)
-    o[O_V] = _clip(xi[X_V] / tp[TP_V_SCALE], -1.0, 1.0)
-    o[O_R] = _clip(xi[X_R] / tp[TP_R_SCALE], -1.0, 1.0)
+    o[O_U] = clip(xi[X_U] / tp[TP_U_SCALE], -1.0, 1.0)
+    o[O_V] = clip(xi[X_V] / tp[TP_V_SCALE], -1.0, 1.0)
+    o[O_R] = clip(xi[X_R] / tp[TP_R_SCALE], -1.0, 1.0)
     o[O_SIN_PSI_E] = math.sin(ts[i, TS_PSI_E])
     o[O_COS_PSI_E] = math.cos(ts[i, TS_PSI_E])
     k = min(int(gs[i, S_K]), n_wp[i] - 1)
     alpha = math.atan2(wp[i, k, 1] - gs[i, S_PE], wp[i, k, 0] - gs[i, S_PN])
     o[O_SIN_PATH] = math.sin(alpha - psi)
     o[O_COS_PATH] = math.cos(alpha - psi)
-    o[O_CT] = _clip(ts[i, TS_CT] / tp[TP_CT_SCALE], -1.0, 1.0)
-    o[O_DIST] = _clip(ts[i, TS_DIST] / tp[TP_DIST_SCALE], 0.0, 1.0)
+    o[O_CT] = clip(ts[i, TS_CT] / tp[TP_CT_SCALE], -1.0, 1.0)
+    o[O_DIST] = clip(ts[i, TS_DIST] / tp[TP_DIST_SCALE], 0.0, 1.0)
     if k + 1 < n_wp[i]:
         nxt = math.atan2(wp[i, k + 1, 1] - wp[i, k, 1], wp[i, k + 1, 0] - wp[i, k, 0])
         o[O_SIN_NEXT] = math.sin(nxt - psi)
@@ -79,10 +75,10 @@ def observe_row(i, x, gs, wp, n_wp, ts, tp, obs):
     else:
         o[O_SIN_NEXT] = 0.0
         o[O_COS_NEXT] = 0.0
-    o[O_LEFT] = _clip((n_wp[i] - gs[i, S_K]) / max(n_wp[i] - 1, 1), 0.0, 1.0)
-    o[O_CP] = _clip(xi[X_CP], -1.0, 1.0)
-    o[O_CS] = _clip(xi[X_CS], -1.0, 1.0)
-    o[O_TIME] = _clip(1.0 - ts[i, TS_T] / tp[TP_TLIMIT], 0.0, 1.0)
+    o[O_LEFT] = clip((n_wp[i] - gs[i, S_K]) / max(n_wp[i] - 1, 1), 0.0, 1.0)
+    o[O_CP] = clip(xi[X_CP], -1.0, 1.0)
+    o[O_CS] = clip(xi[X_CS], -1.0, 1.0)
+    o[O_TIME] = clip(1.0 - ts[i, TS_T] / tp[TP_TLIMIT], 0.0, 1.0)
 
 
 @kernel

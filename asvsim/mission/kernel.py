@@ -1,24 +1,21 @@
 """The closed-loop step kernel, batched over N vessels (numba).
 
-One control tick per integration step: navigation estimate -> guidance -> control ->
-allocation -> disturbances -> RK4. Vessel i only reads row i of every array, so N batched
-vessels give exactly the N single runs. With ``use_nav`` false the controller sees the true
-state (perfect navigation); otherwise it reads ``nav`` (north, east, psi, u, v, r over ground),
+One control tick per integration step: navigation estimate -> guidance -> the step shared with
+the environments, :func:`asvsim.control.step.control_and_integrate` (control, allocation,
+disturbances, RK4). Vessel i only reads row i of every array, so N batched vessels give
+exactly the N single runs. With ``use_nav`` false the controller sees the true state (perfect
+navigation); otherwise it reads ``nav`` (north, east, psi, u, v, r over ground),
 which the caller updates between calls (the EKF of :mod:`asvsim.navigation`).
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit, prange
 
-from asvsim.control.laws import allocate, heading_pd, speed_pi
+from asvsim.control.step import control_and_integrate
 from asvsim.guidance.laws import G_SPEED, S_CT, S_DONE, S_K, S_PSI_D, S_PSI_E, guidance_tick
 from asvsim.jit import kernel
-from asvsim.vessel.disturbances import current_velocity, wave_load, wind_velocity
-from asvsim.vessel.integrator import rk4_step
 from asvsim.vessel.layout import NX, X_CP, X_CS, X_E, X_EJ, X_N, X_PSI, X_R, X_U, X_V
 from asvsim.vessel.thrusters import current_A, thrust_N
 
@@ -51,32 +48,23 @@ def vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
         if done and stop_when_done:
             break
         t = step * dt
-        psi = xi[X_PSI]
-        c, s = math.cos(psi), math.sin(psi)
-        cur_n, cur_e = current_velocity(t, sc[i], current[i])
-        u_g = xi[X_U] + c * cur_n + s * cur_e
-        v_g = xi[X_V] - s * cur_n + c * cur_e
         if use_nav:
             en, ee, epsi, eu, er = nav[i, 0], nav[i, 1], nav[i, 2], nav[i, 3], nav[i, 5]
-        else:
-            en, ee, epsi, eu, er = xi[X_N], xi[X_E], psi, u_g, xi[X_R]
-        cmd_p = 0.0
-        cmd_s = 0.0
+        else:  # the step reads the true state itself
+            en, ee, epsi, eu, er = xi[X_N], xi[X_E], xi[X_PSI], 0.0, 0.0
+        controlled = False
+        psi_d = 0.0
         if not done:
             psi_d = guidance_tick(gs[i], gp[i], wp[i], n_wp[i], en, ee, epsi, dt)
-            if gs[i, S_DONE] == 0.0:
-                n_cmd = heading_pd(psi_d, epsi, er, cp[i])
-                x_cmd = speed_pi(gp[i, G_SPEED], eu, cp[i], cs[i], dt)
-                cmd_p, cmd_s = allocate(x_cmd, n_cmd, eu, pv[i])
-        if record_every > 0 and step % record_every == 0 and n_rec[i] < rec.shape[1]:
+            controlled = gs[i, S_DONE] == 0.0
+        recording = record_every > 0 and step % record_every == 0 and n_rec[i] < rec.shape[1]
+        if recording:  # the state at the start of the step
             r = rec[i, n_rec[i]]
             u_r = xi[X_U]
             r[R_T] = t
             r[R_N] = xi[X_N]
             r[R_E] = xi[X_E]
-            r[R_PSI] = psi
-            r[R_UG] = u_g
-            r[R_VG] = v_g
+            r[R_PSI] = xi[X_PSI]
             r[R_R] = xi[X_R]
             r[R_UR] = u_r
             r[R_VR] = xi[X_V]
@@ -87,16 +75,21 @@ def vessel_steps(i, x, pv, gs, gp, cp, cs, wp, n_wp, sc, waves, gusts, current, 
             r[R_PSI_E] = gs[i, S_PSI_E]
             r[R_CT] = gs[i, S_CT]
             r[R_K] = gs[i, S_K]
-            r[R_CMD_P] = cmd_p
-            r[R_CMD_S] = cmd_s
             r[R_EJ] = xi[X_EJ]
             r[R_PSI_D] = gs[i, S_PSI_D]
+        cmd_p, cmd_s, cur_n, cur_e, u_g, v_g = control_and_integrate(
+            xi, pv[i], cp[i], cs[i], sc[i], waves[i], gusts[i], current[i], t, dt, controlled, use_nav,
+            psi_d, gp[i, G_SPEED], epsi, er, eu, 0.0, 0.0, k4, tmp,
+        )  # fmt: skip
+        if recording:  # what the step saw and commanded
+            r = rec[i, n_rec[i]]
+            r[R_UG] = u_g
+            r[R_VG] = v_g
+            r[R_CMD_P] = cmd_p
+            r[R_CMD_S] = cmd_s
             r[R_CUR_N] = cur_n
             r[R_CUR_E] = cur_e
             n_rec[i] += 1
-        wx, wy, wn = wave_load(t, xi[X_N], xi[X_E], psi, sc[i], waves[i])
-        wind_n, wind_e = wind_velocity(t, sc[i], gusts[i])
-        rk4_step(xi, pv[i], dt, cmd_p, cmd_s, cur_n, cur_e, wx, wy, wn, wind_n, wind_e, k4, tmp)
     return 1 if gs[i, S_DONE] == 0.0 else 0
 
 
