@@ -39,26 +39,8 @@ DEFAULT_SUBSTEPS = 5
 
 
 @kernel
-def advance_period(
-    xi,
-    pvi,
-    cpi,
-    csi,
-    sci,
-    wavesi,
-    gustsi,
-    currenti,
-    t0,
-    dt,
-    n_sub,
-    use_ctrl,
-    psi_d,
-    u_d,
-    cmd_p,
-    cmd_s,
-    k4,
-    tmp,
-):
+def advance_period(xi, pvi, cpi, csi, sci, wavesi, gustsi, currenti, t0, dt, n_sub, use_ctrl, psi_d, u_d,
+                   cmd_p, cmd_s, k4, tmp):  # fmt: skip
     """Integrate one vessel over one control period of ``n_sub`` steps of ``dt`` s, in place.
 
     Parameters
