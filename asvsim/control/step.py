@@ -50,8 +50,8 @@ def control_and_integrate(xi, pvi, cpi, csi, sci, wavesi, gustsi, currenti, t, d
     u_g, v_g : the true over-ground surge and sway speeds at the start of the step (m/s).
     """
     psi = xi[X_PSI]
-    c, s = math.cos(psi), math.sin(psi)
     cur_n, cur_e = current_velocity(t, sci, currenti)
+    c, s = math.cos(psi), math.sin(psi)
     u_g = xi[X_U] + c * cur_n + s * cur_e
     v_g = xi[X_V] - s * cur_n + c * cur_e
     if use_ctrl:
