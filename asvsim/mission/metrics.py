@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from asvsim.frames import wrap_angle
 from asvsim.vessel.params import KNOT_MPS
 
 
@@ -76,5 +77,5 @@ def true_tracking_errors(
     psi_los = np.arctan2(target[:, 1] - east_m, target[:, 0] - north_m)
     dist = np.hypot(target[:, 0] - north_m, target[:, 1] - east_m)
     cross = np.sin(alpha - psi_los) * dist
-    heading = (np.asarray(psi_d_rad) - np.asarray(psi_rad) + np.pi) % (2 * np.pi) - np.pi
+    heading = wrap_angle(np.asarray(psi_d_rad) - np.asarray(psi_rad))
     return heading, cross
