@@ -74,6 +74,11 @@ class TuningError(AsvsimError):
     """Bad tuning request (unknown objective or method, too small a budget)."""
 
 
+class TrainingError(AsvsimError):
+    """Bad training request (unknown env id or algorithm, too small a budget or population),
+    or a folder that holds no trained policy."""
+
+
 class SweepError(AsvsimError):
     """A sweep cannot start or continue (bad --param syntax, unreachable scheduler, an
     output folder holding a different sweep)."""

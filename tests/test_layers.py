@@ -25,7 +25,7 @@ LAYERS = (
     ("mapping", ("mapping",)),
     ("calibration", ("calibration",)),
     ("mission", ("mission",)),
-    ("experiments", ("sweep", "tuning", "envs")),
+    ("experiments", ("sweep", "tuning", "envs", "train")),
     ("presentation", ("plots", "report")),
     ("interface", ("commands", "cli", "__main__")),
 )
