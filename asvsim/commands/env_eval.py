@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -26,8 +28,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--policy",
         action="append",
-        metavar="NAME",
-        help="baseline policy (repeat or comma-separate for several; default: all of the env's)",
+        metavar="NAME_OR_DIR",
+        help="baseline policy, or a folder written by `asvsim train` (keyed by the folder's name); "
+        "repeat or comma-separate for several (default: all of the env's baselines)",
+    )
+    p.add_argument(
+        "--json",
+        metavar="F",
+        help='also write F: {policy: {"mean_return", "std_return", "map_rmse_nT" or '
+        '"cross_track_rmse_m", "energy_kJ"}}',
     )
     p.add_argument("--episodes", default="5", metavar="K", help="episodes per policy (default 5)")
     p.add_argument("--seed", default="0", metavar="S", help="seed of the first episode (default 0)")
@@ -47,24 +56,33 @@ def _int(text: str, option: str, lo: int) -> int:
 def run(args: argparse.Namespace) -> int:
     """Evaluate and print one line per policy; ScenarioError on a bad id or policy name."""
     from asvsim.envs.baselines import POLICIES, evaluate
+    from asvsim.io import atomic_path
+    from asvsim.train.evaluate import evaluate_folder, is_policy_folder
 
     episodes = _int(args.episodes, "--episodes", 1)
     seed = _int(args.seed, "--seed", 0)
     if args.env_id not in POLICIES:
         raise ScenarioError(f"ENV_ID {args.env_id!r} unknown; allowed: {', '.join(POLICIES)}")
     names = [n for item in (args.policy or [",".join(POLICIES[args.env_id])]) for n in item.split(",") if n]
+    trained = {n: Path(n).name for n in names if n not in POLICIES[args.env_id] and is_policy_folder(n)}
     for n in names:
-        if n not in POLICIES[args.env_id]:
+        if n not in POLICIES[args.env_id] and n not in trained:
             raise ScenarioError(
-                f"--policy {n!r} unknown for {args.env_id}; allowed: {', '.join(POLICIES[args.env_id])}"
+                f"--policy {n!r} unknown for {args.env_id}; allowed: {', '.join(POLICIES[args.env_id])} "
+                "or a folder written by asvsim train"
             )
     survey = "Survey" in args.env_id
     err_name = "map_rmse_nT" if survey else "cross_track_rmse_m"
     print(f"{args.env_id}: {episodes} episode(s) per policy, seeds {seed}..{seed + episodes - 1}")
     head = f"{'policy':<12} {'mean_return':>12} {'std_return':>11} {err_name:>19}"
     print(f"{head} {'energy_kJ':>10} {'steps':>7}  endings")
+    scores: dict[str, dict[str, float]] = {}
     for name in names:
-        res = evaluate(args.env_id, name, episodes, seed)
+        if name in trained:
+            res = evaluate_folder(args.env_id, name, episodes, seed)
+            name = trained[name]
+        else:
+            res = evaluate(args.env_id, name, episodes, seed)
         ret = np.array([r.episode_return for r in res])
         err = np.array([r.map_rmse_nT if survey else r.cross_track_rmse_m for r in res])
         energy = np.mean([r.energy_J for r in res]) / 1e3
@@ -77,4 +95,9 @@ def run(args: argparse.Namespace) -> int:
         print(
             f"{name:<12} {ret.mean():12.2f} {ret.std():11.2f} {err_txt} {energy:10.1f} {steps:7.0f}  {ends}"
         )
+        scores[name] = {"mean_return": float(ret.mean()), "std_return": float(ret.std()),
+                        err_name: float(np.mean(err)), "energy_kJ": float(energy)}  # fmt: skip
+    if args.json:
+        with atomic_path(args.json) as tmp:
+            Path(tmp).write_text(json.dumps(scores, indent=2) + "\n")
     return 0
