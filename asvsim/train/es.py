@@ -32,8 +32,8 @@ class ESConfig:
     """
 
     pairs: int = 32
-    sigma: float = 0.1
-    learning_rate: float = 0.03
+    sigma: float = 0.3
+    learning_rate: float = 0.1
     weight_decay: float = 0.005
 
 
