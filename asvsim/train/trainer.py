@@ -67,6 +67,8 @@ class TrainConfig:
     hidden : hidden units of the policy (0: linear).
     threads : numba threads of the env kernel while training (restored afterwards); None
         leaves numba's setting.
+    max_wall_s : optional wall-clock limit (s): training also stops after the generation
+        that passes it (the result then depends on the machine's speed, not only the seed).
     es, cem : the algorithms' hyperparameters (the population fields are set from num_envs).
     env_kwargs : keywords of the environment (``gym.make_vec``).
     """
@@ -79,6 +81,7 @@ class TrainConfig:
     episodes_per_member: int = DEFAULT_EPISODES_PER_MEMBER
     hidden: int = 0
     threads: int | None = DEFAULT_THREADS
+    max_wall_s: float | None = None
     es: ESConfig = ESConfig()
     cem: CEMConfig = CEMConfig()
     env_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -225,7 +228,9 @@ def _train(config: TrainConfig, progress) -> TrainResult:
         norm = ObsNormalizer(spec.obs_dim)
         curve: list[dict[str, float]] = []
         env_steps, t0, gen = 0, time.perf_counter(), 0
-        while env_steps < config.budget_steps:
+        while env_steps < config.budget_steps and (
+            config.max_wall_s is None or time.perf_counter() - t0 < config.max_wall_s
+        ):
             used_mean, used_std = norm.mean.copy(), norm.std.copy()
             pop = opt.ask(rng)
             params = np.vstack([pop, opt.center[None]])
