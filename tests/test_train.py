@@ -174,3 +174,16 @@ def test_env_eval_rejects_a_policy_of_another_env(tmp_path, capsys):
         == 2
     )
     assert "trained on" in capsys.readouterr().err
+
+
+def test_cli_defaults_match_the_trainer():
+    """The command repeats the trainer's defaults (so its parser imports nothing heavy)."""
+    from asvsim.commands import train as cmd
+    from asvsim.train import trainer
+
+    assert cmd.ALGOS == trainer.ALGORITHMS
+    assert cmd.DEFAULT_NUM_ENVS == trainer.DEFAULT_NUM_ENVS
+    assert cmd.DEFAULT_EPISODES_PER_MEMBER == trainer.DEFAULT_EPISODES_PER_MEMBER
+    assert cmd.DEFAULT_ALGO == TrainConfig.algo
+    assert cmd.DEFAULT_BUDGET_STEPS == TrainConfig.budget_steps
+    assert cmd.DEFAULT_THREADS == trainer.DEFAULT_THREADS

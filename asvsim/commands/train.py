@@ -13,6 +13,7 @@ DEFAULT_ALGO = "es"
 DEFAULT_NUM_ENVS = 264
 DEFAULT_BUDGET_STEPS = 2_000_000
 DEFAULT_EPISODES_PER_MEMBER = 4
+DEFAULT_THREADS = 1
 ALGOS = ("es", "cem")
 
 
@@ -46,7 +47,7 @@ def add_parser(sub) -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--hidden", type=int, default=0, metavar="H", help="hidden units (default 0: linear)")
     p.add_argument(
-        "--threads", type=int, default=1, metavar="T",
+        "--threads", type=int, default=DEFAULT_THREADS, metavar="T",
         help="numba threads of the env kernel (default 1: fastest on a shared machine)",
     )  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
