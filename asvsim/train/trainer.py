@@ -43,7 +43,7 @@ DEFAULT_EPISODES_PER_MEMBER = 4
 MIN_MEMBERS = 3
 #: numba threads the env kernel runs on during training: one by default, since on a shared
 #: (oversubscribed) machine the parallel kernel's threads wait for each other and a step of a
-#: few hundred rows ran 5-20x slower on two threads than on one (measured on the 2-core box)
+#: few hundred rows ran 3-28x slower on two threads than on one (measured on the 2-core box)
 DEFAULT_THREADS = 1
 #: episode seeds are drawn below this bound (so seed + row stays a valid 32-bit seed)
 SEED_BOUND = 2**31 - 1
