@@ -370,7 +370,7 @@ def test_cli_out_of_validity_advises_only_its_own_flags(capsys):
         (["--lat", "10", "--lon", "0", "--date", "2031-01-01"], "IGRF14"),
         (["--lat", "10", "--lon", "0", "--date", "2031-01-01", "--model", "WMM2025"], "WMM2025"),
         (["--lat", "10", "--lon", "0", "--date", "2025-01-01", "--model", "XYZ"], "allowed"),
-        (["--lat", "100", "--lon", "0", "--date", "2025-01-01"], "lat_deg"),
+        (["--lat", "100", "--lon", "0", "--date", "2025-01-01"], "--lat 100 is outside [-90, 90]"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(capsys, argv, needle):
