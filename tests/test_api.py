@@ -22,10 +22,7 @@ def readme_snippet() -> str:
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
-def test_readme_snippet_runs_and_gives_a_map_with_a_crs():
-    """The README's "Python API" snippet, run as written from the project root."""
-    code = readme_snippet()
-    assert "asvsim.simulate(" in code and "asvsim.calibrate(" in code and "asvsim.grid(" in code
+def run_snippet(code: str) -> str:
     env = {**os.environ, "MPLBACKEND": "Agg"}
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, env=env)
     assert out.returncode == 0, out.stderr[-2000:]
@@ -33,6 +30,25 @@ def test_readme_snippet_runs_and_gives_a_map_with_a_crs():
     assert units == "nT" and crs == "transverse_mercator"
     ny, nx = (int(v) for v in shape.strip("()").split(","))
     assert ny > 10 and nx > 10
+    return out.stdout
+
+
+def test_readme_snippet_runs_on_a_shortened_scenario(tmp_path):
+    """The README's "Python API" snippet as written, but on the first 600 s of its scenario
+    (the whole run is the slow test below), so the default suite runs the notebook path."""
+    code = readme_snippet()
+    path = "scenarios/calm_lawnmower.toml"
+    assert "asvsim.simulate(" in code and "asvsim.calibrate(" in code and "asvsim.grid(" in code
+    assert f'"{path}"' in code
+    short = asvsim.Scenario.load(ROOT / path).with_overrides({"scenario.max_duration_s": 600.0})
+    (tmp_path / "short.toml").write_text(short.to_toml())
+    run_snippet(code.replace(path, str(tmp_path / "short.toml")))
+
+
+@pytest.mark.slow
+def test_readme_snippet_runs_as_written():
+    """The README's "Python API" snippet, run exactly as written from the project root."""
+    run_snippet(readme_snippet())
 
 
 def test_import_asvsim_is_light():
