@@ -33,6 +33,7 @@ def run_snippet(code: str) -> str:
     return out.stdout
 
 
+@pytest.mark.slow
 def test_readme_snippet_runs_on_a_shortened_scenario(tmp_path):
     """The README's "Python API" snippet as written, but on the first 600 s of its scenario
     (the whole run is the slow test below), so the default suite runs the notebook path."""
@@ -43,6 +44,23 @@ def test_readme_snippet_runs_on_a_shortened_scenario(tmp_path):
     short = asvsim.Scenario.load(ROOT / path).with_overrides({"scenario.max_duration_s": 600.0})
     (tmp_path / "short.toml").write_text(short.to_toml())
     run_snippet(code.replace(path, str(tmp_path / "short.toml")))
+
+
+def test_top_level_chain_composes_quickly(tmp_path):
+    """simulate -> calibrate -> transform -> grid with top-level names only, on a short run and
+    the linear gridder (the README snippet with the GP runs in the slow tests above/below)."""
+    s = asvsim.Scenario.load(ROOT / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {"scenario.max_duration_s": 600.0}
+    )
+    r = asvsim.simulate(s)
+    cal = asvsim.calibrate(r.log, method="affine", reference_ned=r.truth.reference_ned_nT)
+    out = cal.transform(r.log)
+    assert isinstance(out, asvsim.CalibratedLog) and len(out) == len(r.log)
+    ds = asvsim.grid([out], method="linear")
+    assert ds["F_nT"].dims == ("northing_m", "easting_m") and "F_std_nT" in ds
+    assert ds["crs"].attrs["grid_mapping_name"] == "transverse_mercator"
+    inside = ds["F_nT"].values[ds["mask"].values.astype(bool)]
+    assert np.isfinite(inside).mean() > 0.5 and abs(np.nanmedian(inside) - np.median(out.F_nT)) < 200
 
 
 @pytest.mark.slow

@@ -51,6 +51,10 @@ from asvsim.navigation.process import (
     finite_difference_jacobian,
 )
 
+#: The wrap's Python form for the per-epoch scalar calls from Python: calling the compiled
+#: kernel from Python costs a numba dispatch (~6 us) for a one-line formula (~1 us).
+_wrap = wrap.py_func
+
 
 class _Core(ExtendedKalmanFilter):
     """filterpy EKF whose mean propagation is the nonlinear integrator."""
@@ -100,7 +104,7 @@ def _wrapped_residual(index: int) -> Callable[[NDArray, NDArray], NDArray]:
 
     def residual(a: NDArray, b: NDArray) -> NDArray:
         y = np.subtract(a, b)
-        y[index] = wrap(y[index])
+        y[index] = _wrap(y[index])
         return y
 
     return residual
@@ -202,7 +206,7 @@ class NavigationEKF:
 
         self._kf = _Core()
         x = np.asarray(x0, float).reshape(N_STATE).copy()
-        x[IDX_PSI] = wrap(x[IDX_PSI])
+        x[IDX_PSI] = _wrap(x[IDX_PSI])
         self._kf.x = x
         P = np.asarray(P0, float)
         self._kf.P = np.diag(P) if P.shape == (N_STATE,) else P.reshape(N_STATE, N_STATE).copy()
@@ -243,7 +247,7 @@ class NavigationEKF:
             Chi-square distributed with 6 degrees of freedom for a consistent filter.
         """
         e = self._kf.x - np.asarray(x_true, float)
-        e[IDX_PSI] = wrap(e[IDX_PSI])
+        e[IDX_PSI] = _wrap(e[IDX_PSI])
         return float(e @ np.linalg.solve(self._kf.P, e))
 
     # -------------------------------------------------------------- prediction
@@ -270,7 +274,7 @@ class NavigationEKF:
         )
         kf.F, kf.Q = transition_and_noise(x, np.asarray(J, float), self._qc_diag, dt)
         x_next = self._step(x, derivative(x, tau, self._accel_fn, a0), tau, dt, self._accel_fn)
-        x_next[IDX_PSI] = wrap(x_next[IDX_PSI])
+        x_next[IDX_PSI] = _wrap(x_next[IDX_PSI])
         kf.next_x = x_next
         kf.predict()
 
@@ -293,7 +297,7 @@ class NavigationEKF:
 
     def _finish_update(self) -> None:
         kf = self._kf
-        kf.x[IDX_PSI] = wrap(kf.x[IDX_PSI])
+        kf.x[IDX_PSI] = _wrap(kf.x[IDX_PSI])
         y = kf.y
         self._last_nis = float(y @ kf.SI @ y)
 
