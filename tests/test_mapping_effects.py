@@ -159,6 +159,7 @@ def test_heading_effects_recover_injected_errors_and_the_field(seed):
     assert abs(e.mean()) < abs(e0.mean())
 
 
+@pytest.mark.slow  # ~20 s each: keeps make test within its 10-minute budget
 def test_effects_with_tiles_and_frozen_copy():
     xy, y, track, heading, q, truth, _err = two_track_survey(2)
     eff = heading_effects(heading, track)
@@ -239,6 +240,7 @@ def test_auto_kernel_with_every_kernel_hyperparameter_fixed_is_se():
     )
 
 
+@pytest.mark.slow  # ~20 s each: keeps make test within its 10-minute budget
 def test_tiles_and_exact_agree_on_the_std_with_effects():
     """Same hyperparameters, mean estimated: the tiles carry the joint error of the mean and
     the effect coefficients, so their std is the exact scheme's (means agree up to the
