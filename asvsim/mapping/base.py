@@ -40,6 +40,7 @@ averaging of coincident samples. ``score`` accepts weights (a weighted R^2, as v
 from __future__ import annotations
 
 import numbers
+from abc import ABC, abstractmethod
 
 import numpy as np
 import xarray as xr
@@ -231,7 +232,7 @@ def grid_axes(
     return np.linspace(w, e, nx), np.linspace(s, n, ny)
 
 
-class BaseGridder(Estimator):
+class BaseGridder(Estimator, ABC):
     """Base class of the gridders (see the module doc for the interface).
 
     Subclasses implement ``_fit(xy, values, effects, weights)`` (positions (n, 2), values
@@ -282,11 +283,13 @@ class BaseGridder(Estimator):
         self._fit(xy, v, eff, w)
         return self
 
+    @abstractmethod
     def _fit(self, xy: NDArray, values: NDArray, effects: Effects | None, weights: NDArray | None) -> None:
-        raise NotImplementedError
+        """Fit on validated (n, 2) positions, values, effects and weights; set the ``*_`` attributes."""
 
+    @abstractmethod
     def _predict(self, xy: NDArray, return_std: bool) -> tuple[NDArray, NDArray | None]:
-        raise NotImplementedError
+        """Mean (and std, or None) at validated (m, 2) positions, the effects excluded."""
 
     def predict(
         self, coordinates: ArrayLike | tuple, return_std: bool = False
