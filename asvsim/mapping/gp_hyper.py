@@ -132,6 +132,18 @@ class HyperparameterSearch:
     """Maximum-marginal-likelihood learning of :class:`~asvsim.mapping.gp.GPGridder`'s
     hyperparameters (a mixin: see the module doc)."""
 
+    def _minimise(self, p0: NDArray, free: NDArray, bounds: list, D2: NDArray, y: NDArray, w):
+        """L-BFGS-B on the negative log marginal likelihood over the ``free`` entries of ``p0``."""
+        return minimize(
+            _neg_log_ml,
+            p0[free],
+            args=(free, p0, D2, y, True, w, self.kernel_, self._E_cur),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=bounds,
+            options={"maxiter": MAX_ITER},
+        )
+
     def _hyper_subset(self, n: int, rng: np.random.Generator) -> NDArray:
         if n <= self.n_hyper:
             return np.arange(n)
@@ -169,15 +181,7 @@ class HyperparameterSearch:
         bnds = [b for b, f in zip(bounds, free, strict=True) if f]
         best, best_val = starts[0].copy(), np.inf
         for p0 in starts:
-            res = minimize(
-                _neg_log_ml,
-                p0[free],
-                args=(free, p0, D2, y, True, w, self.kernel_, self._E_cur),
-                jac=True,
-                method="L-BFGS-B",
-                bounds=bnds,
-                options={"maxiter": MAX_ITER},
-            )
+            res = self._minimise(p0, free, bnds, D2, y, w)
             if res.fun < best_val:
                 best_val = res.fun
                 best = p0.copy()
@@ -419,15 +423,7 @@ class HyperparameterSearch:
         free = np.array([sig_fix is None, ell_fix is None] * c + [False] + tail_free)
         b = [np.log(SIGNAL_VAR_BOUNDS), (np.log(self._ell_bounds[0]), np.log(self._ell_bounds[1]))] * c
         b += [np.log(NOISE_VAR_BOUNDS), *tail_b]
-        res = minimize(
-            _neg_log_ml,
-            p0[free],
-            args=(free, p0, D2, y, True, w, self.kernel_, self._E_cur),
-            jac=True,
-            method="L-BFGS-B",
-            bounds=[bb for bb, f in zip(b, free, strict=True) if f],
-            options={"maxiter": MAX_ITER},
-        )
+        res = self._minimise(p0, free, [bb for bb, f in zip(b, free, strict=True) if f], D2, y, w)
         p = p0.copy()
         p[free] = res.x
         if c == 2 and p[1] > p[3] and sig_fix is None:
