@@ -22,6 +22,7 @@ LAYERS = (
     ("base", ("errors", "jit", "rng", "io", "frames", "geo", "config", "estimator", "figure")),
     ("data", ("data",)),
     ("models", ("vessel", "field", "sensors", "guidance", "control", "navigation")),
+    ("processing", ("processing",)),
     ("mapping", ("mapping",)),
     ("calibration", ("calibration",)),
     ("mission", ("mission",)),
@@ -158,7 +159,7 @@ def test_layers_that_real_data_relies_on_know_no_simulator():
     simulator, the experiments or the interface (the issue's contract, stated directly)."""
     forbidden = ("asvsim.mission", "asvsim.envs", "asvsim.sweep", "asvsim.tuning", "asvsim.commands")
     for module, imports in GRAPH.items():
-        if module.split(".")[1:2] in (["calibration"], ["mapping"], ["data"]):
+        if module.split(".")[1:2] in (["calibration"], ["mapping"], ["processing"], ["data"]):
             bad = [t for t, _ in imports if t.startswith(forbidden)]
             assert not bad, f"{module} imports {bad}"
 
