@@ -113,13 +113,14 @@ def test_course_over_ground_on_a_lawnmower():
     assert np.allclose(np.abs(c[south]), 180.0, atol=1e-6)
 
 
-def two_track_survey(seed):
+def two_track_survey(seed, sample_m=1.0):
     """North-south lines (track 0) and east-west lines (track 1) over one smooth field, each
-    track with its own heading error: a constant and first and second heading harmonics."""
+    track with its own heading error: a constant and first and second heading harmonics;
+    ``sample_m`` is the along-line sample spacing (m)."""
     rng = np.random.default_rng(seed)
     field = random_bumps(rng, (-50, 250, -50, 250), n_bumps=14, amplitude_nT=25.0, width_m=(20.0, 45.0))
-    a, _ = lawnmower(200, 200, 25, 1.0)
-    b, _ = lawnmower(200, 200, 25, 1.0)
+    a, _ = lawnmower(200, 200, 25, sample_m)
+    b, _ = lawnmower(200, 200, 25, sample_m)
     b = b[:, ::-1]  # east-west lines
     xy = np.vstack([a, b])
     track = np.repeat([0, 1], [len(a), len(b)])
@@ -137,7 +138,8 @@ def two_track_survey(seed):
 
 @pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_heading_effects_recover_injected_errors_and_the_field(seed):
-    xy, y, track, heading, q, truth, err = two_track_survey(seed)
+    # 2 m along-line sampling: the GP's cost is that of about 1,800 samples, not 3,600
+    xy, y, track, heading, q, truth, err = two_track_survey(seed, sample_m=2.0)
     eff = heading_effects(heading, track)
     g = GPGridder(rng=0).fit(xy, y, effects=eff)
     m, sd = g.predict(q, return_std=True)
@@ -186,7 +188,8 @@ def test_effects_with_tiles_and_frozen_copy():
 def test_build_map_uses_the_heading_model_for_the_gp_only():
     from asvsim.geo import UTMProjection
 
-    xy, y, track, heading, _q, _t, _e = two_track_survey(3)
+    # sparse along-line samples (4 m): this test checks which gridder gets the model, not accuracy
+    xy, y, track, heading, _q, _t, _e = two_track_survey(3, sample_m=4.0)
     xy = xy + np.array([500000.0, 4000000.0])
     utm = UTMProjection(31, True)
     z = np.zeros(len(y))
