@@ -112,3 +112,18 @@ def caller_stacklevel() -> int:
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     return level
+
+
+# -- mission files and deliverables (issue #14: QGC .plan / WPL, GeoTIFF, Geosoft XYZ) -------------
+class MissionFileError(ScenarioError):
+    """A mission plan file (QGroundControl .plan, QGC WPL 110) is malformed or holds a command
+    asvsim cannot fly; the message names the file, the item or line and the command."""
+
+
+class ExportError(AsvsimError):
+    """A deliverable cannot be written from the given input (no map.nc, an irregular grid, a
+    CSV without positions or channels, an unusable line_id)."""
+
+
+class MissionFileWarning(AsvsimWarning):
+    """A mission file's items were skipped or simplified (camera commands, later speed changes)."""

@@ -10,11 +10,12 @@ from typing import Any
 
 import numpy as np
 
+from asvsim.config import check_value
 from asvsim.errors import ScenarioError
 from asvsim.geo import LocalFrame
 from asvsim.guidance.patterns import lawnmower, racetrack
 from asvsim.mission.equipment import navigation_params, sensor_models
-from asvsim.mission.plans import load_plan
+from asvsim.mission.plans import read_plan_file
 from asvsim.mission.schema import SCHEMA, set_dotted, validate
 from asvsim.vessel.disturbances import Environment
 from asvsim.vessel.params import KNOT_MPS, VesselParams, get_preset
@@ -142,9 +143,17 @@ class Scenario:
             if not plan.is_absolute():
                 plan = self.base_dir / plan
             try:
-                return load_plan(plan, self.frame)
+                wp, speed = read_plan_file(plan, self.frame)
             except ScenarioError as exc:
                 raise ScenarioError(f"{self.where}: {exc}") from None
+            if speed is not None and "speed_kn" not in self.raw.get("mission", {}):
+                # the plan's DO_CHANGE_SPEED (.plan, WPL) is the set-point: checked as speed_kn is
+                key = SCHEMA["mission"]["speed_kn"]
+                label = (
+                    f"{self.where}: [mission] plan {plan.name} DO_CHANGE_SPEED ({speed:g} m/s) as speed_kn"
+                )
+                self._cache["plan_speed_kn"] = check_value(label, key, speed / KNOT_MPS)
+            return wp
         if pattern == "lawnmower":
             return lawnmower(
                 m["polygon_m"], m["line_spacing_m"], math.radians(m["line_direction_deg"]), m["turn_side"]
@@ -160,7 +169,11 @@ class Scenario:
 
     @property
     def speed_mps(self) -> float:
-        """Speed set-point in m/s."""
+        """Speed set-point in m/s: ``[mission] speed_kn``; when that key is not set and the plan
+        file (.plan, WPL) commands a speed (DO_CHANGE_SPEED), the plan's speed."""
+        self.waypoints()
+        if "plan_speed_kn" in self._cache:
+            return self._cache["plan_speed_kn"] * KNOT_MPS
         return self.cfg["mission"]["speed_kn"] * KNOT_MPS
 
     def to_toml(self) -> str:
