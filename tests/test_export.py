@@ -228,6 +228,13 @@ def test_bad_exports_exit_2_one_line_nothing_written(map_dir, tmp_path, capsys, 
         (["--geotiff", str(map_dir), "t", "--variables", "F_nT,bogus"], "--variables"),
         (["--geotiff", "uneven.nc", "t"], "uneven.nc: easting_m is not evenly spaced"),
         (["--geotiff", "ok.csv", "t"], "cannot read as netCDF"),
+        (["--geotiff", str(map_dir), "exists.xyz"], "exists and is a file, not a folder"),
+        (["--geotiff", str(map_dir), "exists.xyz/sub"], "is a file, not a folder"),
+        (["--geotiff", str(map_dir), "."], "is the current folder"),
+        (["--geotiff", str(map_dir), str(map_dir), "--force"], "holds the input"),
+        (["--xyz", "ok.csv", ""], "empty path"),
+        (["--xyz", "ok.csv", "foreign"], "is a folder; give a file name"),
+        (["--xyz", "ok.csv", "ok.csv", "--force"], "is the input"),
     ]
     monkeypatch.chdir(tmp_path)
     before = sorted(str(p) for p in tmp_path.rglob("*"))

@@ -304,3 +304,16 @@ def test_example_qgc_scenario_loads_its_plan():
     assert s.cfg["mission"]["plan"].endswith(".plan") and len(s.waypoints()) >= 4
     m = read_plan(ROOT / "missions" / "survey_example.plan")
     assert s.speed_mps == pytest.approx(m.speed_mps)
+
+
+def test_run_with_a_bad_plan_exits_2_naming_scenario_plan_item_and_command(tmp_path, capsys):
+    plan = tmp_path / "jump.plan"
+    items = [simple(16, 35.36, 126.82), simple(16, 35.361, 126.82), simple(177, p1=1, p2=2, frame=2)]
+    plan.write_text(json.dumps(plan_doc(items)))
+    (tmp_path / "s.toml").write_text(f'[mission]\nplan = "{plan.name}"\n')
+    code, io = run_cli(["run", tmp_path / "s.toml", "--out", tmp_path / "out"], capsys)
+    lines = io.err.strip().splitlines()
+    assert code == 2 and len(lines) == 1, io.err
+    for needle in ("s.toml", "jump.plan", "mission.items[2]", "command 177"):
+        assert needle in lines[0]
+    assert not (tmp_path / "out").exists()
