@@ -43,8 +43,8 @@ def scenario_with_plan(tmp_path: Path, plan: Path, extra: str = "") -> Scenario:
     return Scenario.load(p)
 
 
-def simple(cmd, lat=0.0, lon=0.0, p1=0, p2=0, frame=3):
-    return {"autoContinue": True, "command": cmd, "doJumpId": 1, "frame": frame,
+def simple(cmd, lat=0.0, lon=0.0, p1=0, p2=0, frame=3, jump_id=1):
+    return {"autoContinue": True, "command": cmd, "doJumpId": jump_id, "frame": frame,
             "params": [p1, p2, 0, None, lat, lon, 50], "type": "SimpleItem"}  # fmt: skip
 
 
@@ -219,8 +219,10 @@ def test_exported_plan_is_what_qgroundcontrol_reads(tmp_path, capsys):
 @pytest.mark.parametrize(
     "items, needle",
     [
-        ([simple(16, 35.36, 126.82), simple(177, p1=1, p2=3, frame=2), simple(16, 35.361, 126.82)],
-         "mission.items[1]: command 177 (DO_JUMP) is not supported"),
+        ([simple(16, 35.36, 126.82), simple(177, p1=1, p2=-1, frame=2), simple(16, 35.361, 126.82)],
+         "mission.items[1]: DO_JUMP (177) repeat -1"),
+        ([simple(16, 35.36, 126.82), simple(177, p1=9, p2=1, frame=2), simple(16, 35.361, 126.82)],
+         "mission.items[1]: DO_JUMP (177) to item 9, which is not in the mission"),
         ([simple(16, 35.36, 126.82), simple(16, 35.361, 126.82, frame=1)],
          "mission.items[1]: command 16 in MAV_FRAME 1"),
         ([simple(16, 35.36, 126.82), simple(16, 0.0, 0.0)], "mission.items[1]: position 0, 0"),
@@ -308,12 +310,33 @@ def test_example_qgc_scenario_loads_its_plan():
 
 def test_run_with_a_bad_plan_exits_2_naming_scenario_plan_item_and_command(tmp_path, capsys):
     plan = tmp_path / "jump.plan"
-    items = [simple(16, 35.36, 126.82), simple(16, 35.361, 126.82), simple(177, p1=1, p2=2, frame=2)]
+    items = [simple(16, 35.36, 126.82), simple(16, 35.361, 126.82), simple(84, 35.362, 126.82)]
     plan.write_text(json.dumps(plan_doc(items)))
     (tmp_path / "s.toml").write_text(f'[mission]\nplan = "{plan.name}"\n')
     code, io = run_cli(["run", tmp_path / "s.toml", "--out", tmp_path / "out"], capsys)
     lines = io.err.strip().splitlines()
     assert code == 2 and len(lines) == 1, io.err
-    for needle in ("s.toml", "jump.plan", "mission.items[2]", "command 177"):
+    for needle in ("s.toml", "jump.plan", "mission.items[2]", "command 84"):
         assert needle in lines[0]
     assert not (tmp_path / "out").exists()
+
+
+def test_do_jump_is_unrolled_as_the_autopilot_flies_it(tmp_path):
+    # A B C, jump to B twice (the section B C is flown three times), then D
+    a, b, c, d = (35.3590, 126.8220), (35.3595, 126.8221), (35.3600, 126.8222), (35.3605, 126.8223)
+    items = [simple(16, *a, jump_id=1), simple(16, *b, jump_id=2), simple(16, *c, jump_id=3),
+             simple(177, p1=2, p2=2, frame=2, jump_id=4), simple(16, *d, jump_id=5)]  # fmt: skip
+    path = tmp_path / "j.plan"
+    path.write_text(json.dumps(plan_doc(items)))
+    expect = [a, b, c, b, c, b, c, d]
+    m = read_plan(path)
+    assert list(zip(m.lat_deg, m.lon_deg, strict=True)) == expect
+    wpl = tmp_path / "j.waypoints"
+    rows = ["0\t1\t0\t16\t0\t0\t0\t0\t35.358389\t126.821583\t0\t1"]
+    for k, (la, lo) in enumerate([a, b, c], start=1):
+        rows.append(f"{k}\t0\t3\t16\t0\t0\t0\t0\t{la}\t{lo}\t0\t1")
+    rows.append("4\t0\t2\t177\t2\t2\t0\t0\t0\t0\t0\t1")  # to INDEX 2, twice
+    rows.append(f"5\t0\t3\t16\t0\t0\t0\t0\t{d[0]}\t{d[1]}\t0\t1")
+    wpl.write_text("QGC WPL 110\n" + "\n".join(rows) + "\n")
+    m2 = read_wpl(wpl)
+    assert list(zip(m2.lat_deg, m2.lon_deg, strict=True)) == expect

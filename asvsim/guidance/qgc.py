@@ -36,9 +36,12 @@ Commands (MAVLink ``MAV_CMD``), the same rules for both formats:
 * Commands that do not move the craft (camera, gimbal, servo and relay commands, delays,
   ROI, ``NAV_TAKEOFF`` 22, whose climb a boat does not do): skipped with one
   :class:`~asvsim.errors.MissionFileWarning` that counts them.
-* Any other command (``DO_JUMP`` 177, ``NAV_LAND`` 21, unknown numbers) and positions in a
-  local frame: refused with one :class:`~asvsim.errors.MissionFileError` line naming the
-  file, the item and the command.
+* ``DO_JUMP`` (177): unrolled. param1 names the target (a .plan item's ``doJumpId``, a WPL
+  INDEX), param2 is the number of jumps (the section is flown param2 + 1 times, as ArduPilot
+  does); a jump forever (-1), to a missing item, or inside a complex item is refused.
+* Any other command (``NAV_LAND`` 21, unknown numbers) and positions in a local frame:
+  refused with one :class:`~asvsim.errors.MissionFileError` line naming the file, the item and
+  the command.
 
 ``cruiseSpeed``/``hoverSpeed`` of a .plan are the ground station's estimate settings, not a
 command, and are not read as the speed; altitudes are ignored (a surface craft).
@@ -115,6 +118,9 @@ WPL_FIELDS = (
     "LAT", "LON", "ALT", "AUTOCONTINUE",
 )  # fmt: skip
 SURVEY_SOURCES = ("pattern", "items")
+#: Most waypoints a mission may unroll to (DO_JUMP loops): an autopilot stores a few thousand
+#: items (ArduPilot: up to about 700 to 15 000 depending on the board), so more is a runaway loop.
+MAX_WAYPOINTS = 100_000
 
 
 @dataclass(frozen=True)
@@ -178,6 +184,7 @@ class _Builder:
         self.skipped: dict[int, int] = {}
         self.ignored_speeds: list[str] = []
         self.loiters = 0
+        self.ops: list[tuple] = []  # (kind, jump id, where, payload), run in order by run()
 
     def fail(self, where: str, message: str) -> MissionFileError:
         return MissionFileError(f"{self.path}: {where}: {message}")
@@ -195,6 +202,48 @@ class _Builder:
                 where, "position 0, 0 (no position given); asvsim needs every waypoint's position"
             )
         return la, lo
+
+    def add(self, jump_id: object, where: str, command: object, frame: object, params: list) -> None:
+        """Queue one mission item; ``jump_id`` is what a DO_JUMP names it by (None: not a target)."""
+        self.ops.append(("item", jump_id, where, (command, frame, params)))
+
+    def add_points(self, where: str, lat: list[float], lon: list[float]) -> None:
+        """Queue waypoints made here (a survey's pattern)."""
+        self.ops.append(("points", None, where, (lat, lon)))
+
+    def run(self) -> None:
+        """Fly the queued items in order, unrolling DO_JUMP (param1 the target, param2 the
+        number of jumps: the section is flown param2 + 1 times)."""
+        ids = {op[1]: k for k, op in enumerate(self.ops) if op[1] is not None}
+        jumps: dict[int, int] = {}
+        pc = 0
+        while pc < len(self.ops):
+            kind, _, where, payload = self.ops[pc]
+            if len(self.lat) > MAX_WAYPOINTS:
+                raise self.fail(where, f"more than {MAX_WAYPOINTS} waypoints after unrolling DO_JUMP")
+            if kind == "points":
+                self.lat.extend(payload[0])
+                self.lon.extend(payload[1])
+                pc += 1
+                continue
+            cmd, frame, params = payload
+            if isinstance(cmd, (int, float)) and not isinstance(cmd, bool) and cmd == MAV_CMD_DO_JUMP:
+                target, repeat = (list(params) + [None, None])[:2]
+                t, r = _finite(target), _finite(repeat)
+                if t is None or t not in ids:
+                    raise self.fail(where, f"DO_JUMP (177) to item {target!r}, which is not in the mission")
+                if r is None or r < 0 or r != int(r):
+                    raise self.fail(
+                        where, f"DO_JUMP (177) repeat {repeat!r}: asvsim unrolls a count >= 0, not forever"
+                    )
+                if jumps.get(pc, 0) < r:
+                    jumps[pc] = jumps.get(pc, 0) + 1
+                    pc = ids[t]
+                else:
+                    pc += 1
+                continue
+            self.item(where, cmd, frame, params)
+            pc += 1
 
     def item(self, where: str, command: object, frame: object, params: list) -> None:
         """One MAVLink mission item (params: param1..param7)."""
@@ -237,7 +286,8 @@ class _Builder:
             raise self.fail(
                 where,
                 f"command {cmd}{name} is not supported; asvsim flies waypoints (16, 82), loiters (17, 18, "
-                "19, 31, as waypoints), RETURN_TO_LAUNCH (20) and DO_CHANGE_SPEED (178): remove the item",
+                "19, 31, as waypoints), RETURN_TO_LAUNCH (20), DO_JUMP (177) and DO_CHANGE_SPEED (178): "
+                "remove the item",
             )
 
     def mission(self) -> WaypointMission:
@@ -305,8 +355,7 @@ def _survey(item: dict, where: str, b: _Builder, survey: str) -> None:
         n, e = frame.to_ned(lat, lon)
         wp = lawnmower(np.column_stack([n, e]).tolist(), float(spacing), math.radians(angle or 0.0), "right")
         wl, wo = frame.to_geodetic(wp[:, 0], wp[:, 1])
-        b.lat.extend(np.asarray(wl, float).tolist())
-        b.lon.extend(np.asarray(wo, float).tolist())
+        b.add_points(where, np.asarray(wl, float).tolist(), np.asarray(wo, float).tolist())
         return
     if not isinstance(items, list) or not items:
         need = "polygon (3+ vertices) and TransectStyleComplexItem.CameraCalc.AdjustedFootprintSide"
@@ -314,7 +363,7 @@ def _survey(item: dict, where: str, b: _Builder, survey: str) -> None:
     _items(items, f"{where}.TransectStyleComplexItem.Items", b, survey)
 
 
-def _items(items: list, where: str, b: _Builder, survey: str) -> None:
+def _items(items: list, where: str, b: _Builder, survey: str, top: bool = False) -> None:
     for i, item in enumerate(items):
         w = f"{where}[{i}]"
         if not isinstance(item, dict):
@@ -322,7 +371,10 @@ def _items(items: list, where: str, b: _Builder, survey: str) -> None:
         kind = item.get("type")
         if kind == "SimpleItem":
             params = _get(item, "params", list, w, b)
-            b.item(w, _get(item, "command", (int, float), w, b), item.get("frame", MAV_FRAME_GLOBAL), params)
+            cmd = _get(item, "command", (int, float), w, b)
+            if not top and cmd == MAV_CMD_DO_JUMP:
+                raise b.fail(w, "DO_JUMP (177) inside a complex item is not supported")
+            b.add(item.get("doJumpId") if top else None, w, cmd, item.get("frame", MAV_FRAME_GLOBAL), params)
         elif kind == "ComplexItem":
             ctype = item.get("complexItemType")
             if ctype == "survey":
@@ -382,7 +434,8 @@ def read_plan(path: str | os.PathLike, survey: str = "pattern") -> WaypointMissi
     ):
         if not (home[0] == 0 and home[1] == 0):
             b.home = b.position("mission.plannedHomePosition", home[0], home[1])
-    _items(_get(mission, "items", list, "mission", b), "mission.items", b, survey)
+    _items(_get(mission, "items", list, "mission", b), "mission.items", b, survey, top=True)
+    b.run()
     return b.mission()
 
 
@@ -423,7 +476,8 @@ def read_wpl(path: str | os.PathLike) -> WaypointMission:
         if not (v[8] == 0 and v[9] == 0):
             b.home = b.position(f"line {k} (home, index 0)", v[8], v[9])
     for k, v in rows:
-        b.item(f"line {k} (index {v[0]:g})", v[3], int(v[2]) if v[2] == int(v[2]) else v[2], v[4:11])
+        b.add(v[0], f"line {k} (index {v[0]:g})", v[3], int(v[2]) if v[2] == int(v[2]) else v[2], v[4:11])
+    b.run()
     return b.mission()
 
 
