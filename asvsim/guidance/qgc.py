@@ -37,8 +37,9 @@ Commands (MAVLink ``MAV_CMD``), the same rules for both formats:
   ROI, ``NAV_TAKEOFF`` 22, whose climb a boat does not do): skipped with one
   :class:`~asvsim.errors.MissionFileWarning` that counts them.
 * ``DO_JUMP`` (177): unrolled. param1 names the target (a .plan item's ``doJumpId``, a WPL
-  INDEX), param2 is the number of jumps (the section is flown param2 + 1 times, as ArduPilot
-  does); a jump forever (-1), to a missing item, or inside a complex item is refused.
+  INDEX), param2 is the number of jumps (MAVLink: "repeat this action only the specified number
+  of times", so the section is flown param2 + 1 times); a jump forever (-1), to a missing item,
+  or inside a complex item is refused.
 * Any other command (``NAV_LAND`` 21, unknown numbers) and positions in a local frame:
   refused with one :class:`~asvsim.errors.MissionFileError` line naming the file, the item and
   the command.
@@ -118,8 +119,8 @@ WPL_FIELDS = (
     "LAT", "LON", "ALT", "AUTOCONTINUE",
 )  # fmt: skip
 SURVEY_SOURCES = ("pattern", "items")
-#: Most waypoints a mission may unroll to (DO_JUMP loops): an autopilot stores a few thousand
-#: items (ArduPilot: up to about 700 to 15 000 depending on the board), so more is a runaway loop.
+#: Most waypoints a mission may unroll to (DO_JUMP loops): an autopilot's mission storage holds
+#: thousands of items, not a hundred thousand, so more is a runaway loop.
 MAX_WAYPOINTS = 100_000
 
 
