@@ -247,6 +247,8 @@ def test_bad_plans_are_refused_naming_item_and_command(items, needle, tmp_path):
         ("QGC WPL 100\n", "line 1"),
         ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t35\t126\t0\n", "line 2: 11 fields, expected 12"),
         ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t35\tabc\t0\t1\n", "line 2, LON: 'abc' is not a number"),
+        ("QGC WPL 110\n0\t1\t0\tnan\t0\t0\t0\t0\t35\t126\t0\t1\n", "COMMAND: 'nan' is not an integer"),
+        ("QGC WPL 110\n0\t1\t3.5\t16\t0\t0\t0\t0\t35\t126\t0\t1\n", "COORD_FRAME: '3.5' is not an integer"),
         ("QGC WPL 110\n0\t1\t0\t16\t0\t0\t0\t0\t35\t126\t0\t1\n1\t0\t3\t20\t0\t0\t0\t0\t0\t0\t0\t1\n"
          "2\t0\t3\t16\t0\t0\t0\t0\t35.1\t126\t0\t1\n3\t0\t3\t84\t0\t0\t0\t0\t35.1\t126\t0\t1\n",
          "line 5 (index 3): command 84 is not supported"),

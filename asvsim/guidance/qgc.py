@@ -118,6 +118,7 @@ WPL_FIELDS = (
     "INDEX", "CURRENT_WP", "COORD_FRAME", "COMMAND", "PARAM1", "PARAM2", "PARAM3", "PARAM4",
     "LAT", "LON", "ALT", "AUTOCONTINUE",
 )  # fmt: skip
+WPL_INTEGER_FIELDS = ("INDEX", "CURRENT_WP", "COORD_FRAME", "COMMAND", "AUTOCONTINUE")
 SURVEY_SOURCES = ("pattern", "items")
 #: Most waypoints a mission may unroll to (DO_JUMP loops): an autopilot's mission storage holds
 #: thousands of items, not a hundred thousand, so more is a runaway loop.
@@ -248,7 +249,12 @@ class _Builder:
 
     def item(self, where: str, command: object, frame: object, params: list) -> None:
         """One MAVLink mission item (params: param1..param7)."""
-        if isinstance(command, bool) or not isinstance(command, (int, float)) or command != int(command):
+        if (
+            isinstance(command, bool)
+            or not isinstance(command, (int, float))
+            or not math.isfinite(command)
+            or command != int(command)
+        ):
             raise self.fail(where, f"command {command!r} is not a MAVLink command number")
         cmd = int(command)
         p = [(float("nan") if v is None else v) for v in params] + [float("nan")] * (7 - len(params))
@@ -471,13 +477,15 @@ def read_wpl(path: str | os.PathLike) -> WaypointMission:
                 vals.append(float(c))
             except ValueError:
                 raise MissionFileError(f"{path}: line {k}, {name}: {c!r} is not a number") from None
+            if name in WPL_INTEGER_FIELDS and not (math.isfinite(vals[-1]) and vals[-1] == int(vals[-1])):
+                raise MissionFileError(f"{path}: line {k}, {name}: {c!r} is not an integer")
         rows.append((k, vals))
     if rows and rows[0][1][0] == 0:
         k, v = rows.pop(0)
         if not (v[8] == 0 and v[9] == 0):
             b.home = b.position(f"line {k} (home, index 0)", v[8], v[9])
     for k, v in rows:
-        b.add(v[0], f"line {k} (index {v[0]:g})", v[3], int(v[2]) if v[2] == int(v[2]) else v[2], v[4:11])
+        b.add(v[0], f"line {k} (index {v[0]:g})", v[3], int(v[2]), v[4:11])
     b.run()
     return b.mission()
 
