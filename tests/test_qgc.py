@@ -342,3 +342,20 @@ def test_do_jump_is_unrolled_as_the_autopilot_flies_it(tmp_path):
     wpl.write_text("QGC WPL 110\n" + "\n".join(rows) + "\n")
     m2 = read_wpl(wpl)
     assert list(zip(m2.lat_deg, m2.lon_deg, strict=True)) == expect
+
+
+@pytest.mark.parametrize(
+    "polygon, spacing, needle",
+    [
+        ([1, 2, 3], 10.0, "polygon[0]: latitude/longitude 1, None are not numbers"),
+        ([[35.0, 126.0], [35.001, 126.0], [35.001, 126.001]], 1e-9, "spacing 1e-09 m is below 0.5 m"),
+        ([[35.0, 126.0]] * 3, 10.0, "no survey transect 10 m apart fits inside the polygon"),
+        ([[35.0, 126.0], [35.5, 126.0], [35.5, 126.5]], 0.6, "survey of more than 100000 waypoints"),
+    ],
+)
+def test_degenerate_surveys_are_refused_not_crashed(polygon, spacing, needle, tmp_path):
+    path = tmp_path / "s.plan"
+    path.write_text(json.dumps(plan_doc([survey_item(polygon, spacing, 0.0)])))
+    with pytest.raises(MissionFileError, match=None) as exc:
+        read_plan(path)
+    assert "mission.items[0]" in str(exc.value) and needle in str(exc.value)

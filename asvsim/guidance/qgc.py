@@ -61,7 +61,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.data.table import COLUMN_RANGES, read_text
-from asvsim.errors import MissionFileError, MissionFileWarning, caller_stacklevel
+from asvsim.errors import MissionFileError, MissionFileWarning, ScenarioError, caller_stacklevel
 from asvsim.geo import LocalFrame
 from asvsim.guidance.patterns import lawnmower
 from asvsim.io import atomic_open
@@ -123,6 +123,9 @@ SURVEY_SOURCES = ("pattern", "items")
 #: Most waypoints a mission may unroll to (DO_JUMP loops): an autopilot's mission storage holds
 #: thousands of items, not a hundred thousand, so more is a runaway loop.
 MAX_WAYPOINTS = 100_000
+#: Narrowest survey transect spacing read: the lower bound of a scenario's [mission]
+#: line_spacing_m (asvsim/mission/schema.py); QGroundControl also refuses tiny spacings.
+MIN_SPACING_M = 0.5
 
 
 @dataclass(frozen=True)
@@ -224,6 +227,8 @@ class _Builder:
             if len(self.lat) > MAX_WAYPOINTS:
                 raise self.fail(where, f"more than {MAX_WAYPOINTS} waypoints after unrolling DO_JUMP")
             if kind == "points":
+                if len(self.lat) + len(payload[0]) > MAX_WAYPOINTS:
+                    raise self.fail(where, f"more than {MAX_WAYPOINTS} waypoints")
                 self.lat.extend(payload[0])
                 self.lon.extend(payload[1])
                 pc += 1
@@ -338,7 +343,8 @@ def _get(obj: object, key: str, kind: type | tuple, where: str, b: _Builder, req
     v = obj[key]
     if not isinstance(v, kind) or isinstance(v, bool) and kind is not bool:
         if required:
-            raise b.fail(f"{where}.{key}", f"expected {getattr(kind, '__name__', 'a value')}, found {v!r}")
+            want = "a number" if kind == (int, float) else f"a JSON {'object' if kind is dict else 'array'}"
+            raise b.fail(f"{where}.{key}", f"expected {want}, found {v!r}")
         return None
     return v
 
@@ -353,14 +359,22 @@ def _survey(item: dict, where: str, b: _Builder, survey: str) -> None:
     angle = _finite(item.get("angle", grid.get("angle")))
     pattern_ok = isinstance(polygon, list) and len(polygon) >= 3 and spacing is not None and spacing > 0
     if survey == "pattern" and pattern_ok:
-        pts = [
-            b.position(f"{where}.polygon[{i}]", *(list(v) + [None, None])[:2]) for i, v in enumerate(polygon)
-        ]
+        if spacing < MIN_SPACING_M:
+            raise b.fail(where, f"survey spacing {spacing:g} m is below {MIN_SPACING_M:g} m")
+        pts = []
+        for i, v in enumerate(polygon):
+            vv = (list(v) + [None, None])[:2] if isinstance(v, list) else [v, None]
+            pts.append(b.position(f"{where}.polygon[{i}]", *vv))
         lat = np.array([q[0] for q in pts])
         lon = np.array([q[1] for q in pts])
         frame = LocalFrame(float(lat[0]), float(lon[0]))
         n, e = frame.to_ned(lat, lon)
-        wp = lawnmower(np.column_stack([n, e]).tolist(), float(spacing), math.radians(angle or 0.0), "right")
+        if 2.0 * float(np.hypot(np.ptp(n), np.ptp(e))) / spacing > MAX_WAYPOINTS:
+            raise b.fail(where, f"survey of more than {MAX_WAYPOINTS} waypoints (spacing {spacing:g} m)")
+        try:
+            wp = lawnmower(np.column_stack([n, e]).tolist(), float(spacing), math.radians(angle or 0.0))
+        except ScenarioError:
+            raise b.fail(where, f"no survey transect {spacing:g} m apart fits inside the polygon") from None
         wl, wo = frame.to_geodetic(wp[:, 0], wp[:, 1])
         b.add_points(where, np.asarray(wl, float).tolist(), np.asarray(wo, float).tolist())
         return
