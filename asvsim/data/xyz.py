@@ -48,6 +48,8 @@ XYZ_DUMMY = "*"
 DECIMALS = {"time_s": 4, "easting_m": 3, "northing_m": 3}
 FIELD_DECIMALS = 3
 COLUMN_WIDTH = 14
+#: Largest line number written: a signed 32-bit integer, which every XYZ reader can hold.
+MAX_LINE_NUMBER = 2**31 - 1
 #: Column names of the raw magnetometer components.
 RAW_COMPONENTS = ("mag_x_nT", "mag_y_nT", "mag_z_nT")
 
@@ -79,10 +81,13 @@ def _lines(cols: Mapping[str, NDArray], n: int) -> tuple[list[tuple[str, int, ND
         return [("Line", 1, np.arange(n))], 0
     lid = np.asarray(cols["line_id"], float)
     on = np.isfinite(lid) & (lid >= 0)
-    bad = on & (lid != np.round(lid))
+    bad = on & ((lid != np.round(lid)) | (lid > MAX_LINE_NUMBER))
     if bad.any():
         j = int(np.flatnonzero(bad)[0])
-        raise ExportError(f"column line_id, row {j + 2}: {lid[j]:g} is not a line number (an integer)")
+        raise ExportError(
+            f"column line_id, row {j + 2}: {lid[j]:g} is not a line number "
+            f"(an integer up to {MAX_LINE_NUMBER})"
+        )
     tie = np.asarray(cols["is_tie"], float) if "is_tie" in cols else np.zeros(n)
     ids = lid[on].astype(np.int64)
     if ids.size == 0:
