@@ -94,7 +94,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "plan": Key(
             str,
             "",
-            "waypoint file (CSV lat_deg,lon_deg or north_m,east_m; or GeoJSON), "
+            "waypoint file (CSV lat_deg,lon_deg or north_m,east_m; GeoJSON; QGroundControl .plan; "
+            "QGC WPL 110 .waypoints), "
             "relative to the scenario file; pattern = file",
         ),
         "speed_kn": Key(float, 1.5, "speed set-point", "kn", 0.1, 5),
