@@ -15,8 +15,9 @@ $(STAMP): pyproject.toml
 demo: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m asvsim demo --out out
 
+# two workers (the machine's two cores), one test file per worker so module fixtures are built once
 test: $(STAMP)
-	MPLBACKEND=Agg $(PY) -m pytest
+	MPLBACKEND=Agg $(PY) -m pytest -n 2 --dist loadfile
 
 test-slow: $(STAMP)
 	MPLBACKEND=Agg $(PY) -m pytest -m slow
