@@ -112,3 +112,10 @@ def caller_stacklevel() -> int:
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     return level
+
+
+# -- stream and autopilot-log import (#14) --------------------------------------------------------
+class StreamError(LogFormatError):
+    """A sensor stream or an autopilot log cannot be imported: a bad or missing column, times
+    that do not increase, no time overlap between the streams, a message the log lacks, or
+    the optional reader (pymavlink) not installed."""

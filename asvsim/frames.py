@@ -176,3 +176,80 @@ def field_elements(b_ned: ArrayLike) -> dict[str, NDArray[np.float64]]:
         "D": np.arctan2(y, x),
         "I": np.arctan2(z, h),
     }
+
+
+def euler_to_quat(roll: ArrayLike, pitch: ArrayLike, yaw: ArrayLike) -> NDArray[np.float64]:
+    """Unit quaternions ``(..., 4)``, scalar first ``[w, x, y, z]``, of ZYX Euler angles (radians).
+
+    ``q = q_z(yaw) q_y(pitch) q_x(roll)`` (Hamilton product), the quaternion of
+    ``R_nb = Rz(yaw) Ry(pitch) Rx(roll)`` (:func:`euler_to_dcm`); with half angles
+    ``c_a = cos(a/2)``, ``s_a = sin(a/2)``::
+
+        w = c_r c_p c_y + s_r s_p s_y        x = s_r c_p c_y - c_r s_p s_y
+        y = c_r s_p c_y + s_r c_p s_y        z = c_r c_p s_y - s_r s_p c_y
+    """
+    r, p, y = np.broadcast_arrays(
+        np.asarray(roll, float) / 2.0, np.asarray(pitch, float) / 2.0, np.asarray(yaw, float) / 2.0
+    )
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.stack(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ],
+        -1,
+    )
+
+
+def quat_to_dcm(q: ArrayLike) -> NDArray[np.float64]:
+    """Rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)`` ``[w, x, y, z]``.
+
+    ``R = (w^2 - |v|^2) I + 2 v v^T + 2 w S(v)`` with ``v = [x, y, z]`` (:func:`skew`); the
+    quaternion of :func:`euler_to_quat` gives ``R_nb`` of :func:`euler_to_dcm`. The input is
+    normalised first.
+    """
+    q = np.asarray(q, float)
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, v = q[..., 0], q[..., 1:]
+    eye = np.broadcast_to(np.eye(3), (*q.shape[:-1], 3, 3))
+    return (
+        (w**2 - np.sum(v * v, axis=-1))[..., None, None] * eye
+        + 2.0 * v[..., :, None] * v[..., None, :]
+        + 2.0 * w[..., None, None] * skew(v)
+    )
+
+
+def quat_to_euler(q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """ZYX Euler angles (roll, pitch, yaw) in radians of unit quaternions ``(..., 4)``
+    ``[w, x, y, z]``: :func:`dcm_to_euler` of :func:`quat_to_dcm` (same ranges)."""
+    return dcm_to_euler(quat_to_dcm(q))
+
+
+#: Below this arc (rad) :func:`slerp` blends linearly: sin(f W) / sin W = f to 1e-13 there.
+SLERP_LINEAR_RAD = 1e-6
+
+
+def slerp(q0: ArrayLike, q1: ArrayLike, fraction: ArrayLike) -> NDArray[np.float64]:
+    """Spherical linear interpolation between unit quaternions ``(..., 4)``.
+
+    ``q(f) = [sin((1 - f) W) q0 + sin(f W) q1'] / sin W`` with ``cos W = |q0 . q1|`` and
+    ``q1' = sign(q0 . q1) q1`` (the shorter of the two arcs: ``q`` and ``-q`` are the same
+    rotation), so the rotation turns at a constant rate about one axis from ``q0`` (f = 0)
+    to ``q1`` (f = 1). For ``W`` below 1e-6 rad the normalised linear blend is used (equal
+    to the arc to rounding). Shapes broadcast; ``fraction`` has the leading shape.
+    """
+    q0 = np.asarray(q0, float)
+    q1 = np.asarray(q1, float)
+    f = np.asarray(fraction, float)[..., None]
+    dot = np.sum(q0 * q1, axis=-1, keepdims=True)
+    q1 = np.where(dot < 0.0, -q1, q1)
+    dot = np.clip(np.abs(dot), 0.0, 1.0)
+    omega = np.arccos(dot)
+    small = omega < SLERP_LINEAR_RAD
+    s = np.sin(np.where(small, 1.0, omega))
+    a = np.where(small, 1.0 - f, np.sin((1.0 - f) * omega) / s)
+    b = np.where(small, f, np.sin(f * omega) / s)
+    q = a * q0 + b * q1
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)

@@ -1,0 +1,281 @@
+"""Magnetometer clock-lag estimation without a reference field (docs/data.md, "Stream import").
+
+The reading of a rigidly mounted magnetometer is ``m_i = A R_i^T b + c (+ G i_i) + noise``
+(docs/calibration.md): ``A`` the soft iron and misalignment, ``R_i`` the body-to-NED attitude
+at the sample's true time, ``b`` the local field (NED, nearly constant over a survey), ``c`` the
+hard iron and ``G i_i`` the thruster-current interference. Since ``R_i^T b`` is linear in the
+nine entries of ``R_i``, the reading is an affine function of ``vec(R_i)``::
+
+    m_i = W vec(R_i) + c (+ G i_i),      W = A (b^T kron I_3)  (3 x 9)
+
+which ordinary least squares fits with no reference field and no calibration. Sampling the
+attitude at the wrong time (``t_mag - L'`` instead of ``t_mag - L``) rotates ``R_i`` by the
+motion in between, which no constant ``W`` can absorb: the RMS residual of the fit is smallest
+at the true lag. :func:`estimate_mag_lag` scans candidate lags on a grid, then refines the
+best one by a bounded Brent search (:func:`scipy.optimize.minimize_scalar`) between its
+neighbours. The sensitivity comes from rotation: a turn at ``r`` rad/s moves the horizontal
+field ``H`` by ``r H dL`` per second of lag error (at 6 deg/s and 30 000 nT, 31 nT per
+0.01 s), and so do roll and pitch from waves; on a straight, flat line the lag cannot be seen.
+
+The same samples enter every candidate (those inside the attitude stream, outside its gaps,
+at every lag of the scan), so the residuals compare like with like.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from asvsim.data.streams import (
+    DEFAULT_MAX_GAP_S,
+    DEFAULT_MIN_FIX_QUALITY,
+    StreamImport,
+    attitude_quaternions,
+    bracket,
+    check_overlap,
+    check_stream,
+    gap_mask,
+    merge_streams,
+    read_stream,
+)
+from asvsim.data.table import Table
+from asvsim.errors import CalibrationError
+from asvsim.frames import quat_to_dcm, slerp
+
+#: Default half-width of the lag scan, s: clock offsets of serial magnetometers behind an
+#: autopilot are tenths of a second (buffering, filtering, the logger's stamp on arrival).
+DEFAULT_MAX_LAG_S = 2.0
+#: Default step of the coarse scan, s: fine enough that the residual curve, about parabolic
+#: over a few tenths of a second around the minimum, has its lowest grid point next to it.
+DEFAULT_LAG_STEP_S = 0.05
+#: Brent refinement tolerance on the lag, s (a tenth of a 100 Hz attitude interval).
+LAG_XTOL_S = 1e-3
+#: Fewest samples that must be usable at every lag of the scan: 10 unknowns per axis (nine
+#: entries of W and c) plus two per current column, and enough to average the noise.
+MIN_LAG_SAMPLES = 50
+
+
+@dataclass(frozen=True)
+class LagEstimate:
+    """What :func:`estimate_mag_lag` returns.
+
+    Attributes
+    ----------
+    lag_s : float
+        The estimated magnetometer lag ``L``, s (true time = ``t_mag - L``).
+    residual_nT : float
+        RMS residual of the linear fit at ``lag_s``, nT (per component).
+    lags_s, residuals_nT : ndarray
+        The coarse scan: candidate lags (s) and their RMS residuals (nT).
+    n_samples : int
+        Magnetometer samples used.
+    """
+
+    lag_s: float
+    residual_nT: float
+    lags_s: NDArray
+    residuals_nT: NDArray
+    n_samples: int
+
+    def to_dict(self) -> dict:
+        """JSON-ready summary (without the scan)."""
+        return {
+            "lag_s": self.lag_s,
+            "residual_nT": self.residual_nT,
+            "n_samples": self.n_samples,
+            "scan_lags_s": [float(self.lags_s[0]), float(self.lags_s[-1])],
+            "scan_step_s": float(self.lags_s[1] - self.lags_s[0]) if len(self.lags_s) > 1 else 0.0,
+        }
+
+
+class _LagProblem:
+    """The fixed samples and regressors shared by every candidate lag."""
+
+    def __init__(self, att: dict, mag: dict, currents: dict | None, lags: NDArray, max_gap_s: float) -> None:
+        t_att = att["time_s"]
+        t_mag = mag["time_s"]
+        usable = np.ones(len(t_mag), bool)
+        for lag in lags:
+            t = t_mag - lag
+            _, _, inside = bracket(t_att, t)
+            usable &= inside & ~gap_mask(t_att, t, max_gap_s)
+            if currents is not None:
+                _, _, inside_c = bracket(currents["time_s"], t)
+                usable &= inside_c
+        self.usable = usable
+        self.t_att = t_att
+        self.q = attitude_quaternions(att["roll_deg"], att["pitch_deg"], att["yaw_deg"])
+        self.t_mag = t_mag[usable]
+        self.m = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
+        self.m = self.m - self.m.mean(axis=0)
+        self.currents = currents
+
+    def design(self, lag: float) -> NDArray:
+        """Regressors at ``lag``: vec(R) (9), a constant, and the currents."""
+        t = self.t_mag - lag
+        i, f, _ = bracket(self.t_att, t)
+        R = quat_to_dcm(slerp(self.q[i], self.q[i + 1], f)).reshape(len(t), 9)
+        cols = [R, np.ones((len(t), 1))]
+        if self.currents is not None:
+            c = self.currents
+            cols.append(
+                np.column_stack(
+                    [np.interp(t, c["time_s"], c[k]) for k in ("current_port_A", "current_stbd_A")]
+                )
+            )
+        return np.hstack(cols)
+
+    def sse(self, lag: float) -> float:
+        """Residual sum of squares (nT^2, all three axes) of the least-squares fit at ``lag``."""
+        X = self.design(lag)
+        coef, *_ = np.linalg.lstsq(X, self.m, rcond=None)
+        r = self.m - X @ coef
+        return float(np.sum(r * r))
+
+
+def estimate_mag_lag(
+    attitude: Mapping[str, ArrayLike] | Table,
+    mag: Mapping[str, ArrayLike] | Table,
+    currents: Mapping[str, ArrayLike] | Table | None = None,
+    *,
+    max_lag_s: float = DEFAULT_MAX_LAG_S,
+    step_s: float = DEFAULT_LAG_STEP_S,
+    max_attitude_gap_s: float = DEFAULT_MAX_GAP_S["attitude"],
+) -> LagEstimate:
+    """Estimate the magnetometer's clock lag behind the attitude stream (module doc).
+
+    Parameters
+    ----------
+    attitude, mag : Table or mapping
+        The attitude stream (time_s, roll_deg, pitch_deg, yaw_deg: ZYX, body FRD in NED) and
+        the magnetometer stream (time_s, mag_x_nT, mag_y_nT, mag_z_nT), as
+        :func:`asvsim.data.streams.merge_streams` takes them.
+    currents : Table or mapping, optional
+        Thruster currents (time_s, current_port_A, current_stbd_A), fitted as regressors too.
+    max_lag_s : float
+        The scan covers lags in ``[-max_lag_s, max_lag_s]``, s.
+    step_s : float
+        Step of the coarse scan, s.
+    max_attitude_gap_s : float
+        Samples inside longer attitude gaps are left out (as in ``merge_streams``).
+
+    Returns
+    -------
+    LagEstimate
+
+    Raises
+    ------
+    CalibrationError
+        Fewer than :data:`MIN_LAG_SAMPLES` samples usable at every lag of the scan, the best
+        lag at the edge of the scan (widen ``max_lag_s``), or a residual that does not change
+        with the lag (no rotation: the lag cannot be seen).
+    """
+    if not (np.isfinite(max_lag_s) and max_lag_s > 0):
+        raise CalibrationError(f"max_lag_s {max_lag_s!r} must be a positive number of seconds")
+    if not (np.isfinite(step_s) and 0 < step_s <= max_lag_s):
+        raise CalibrationError(
+            f"lag step {step_s!r} s must be positive and at most max_lag_s {max_lag_s:g} s"
+        )
+    from scipy.optimize import minimize_scalar
+
+    att = check_stream(attitude, "attitude")
+    mg = check_stream(mag, "mag")
+    cur = None if currents is None else check_stream(currents, "currents")
+    n_steps = int(np.ceil(max_lag_s / step_s - 1e-9))
+    lags = np.arange(-n_steps, n_steps + 1) * step_s
+    prob = _LagProblem(att, mg, cur, lags, max_attitude_gap_s)
+    n = int(prob.usable.sum())
+    if n < MIN_LAG_SAMPLES:
+        raise CalibrationError(
+            f"lag estimate: {n} magnetometer samples lie within the attitude stream at every lag in "
+            f"+-{max_lag_s:g} s; need at least {MIN_LAG_SAMPLES}"
+        )
+    sse = np.array([prob.sse(float(lag)) for lag in lags])
+    k = int(np.argmin(sse))
+    if k in (0, len(lags) - 1):
+        raise CalibrationError(
+            f"lag estimate: the best lag is at the edge of the scan ({lags[k]:g} s); widen the scan "
+            f"(max lag {max_lag_s:g} s) or check the clocks"
+        )
+    if sse.max() - sse.min() <= 1e-9 * sse.max():
+        raise CalibrationError(
+            "lag estimate: the fit does not change with the lag (the attitude barely moves)"
+        )
+    res = minimize_scalar(
+        prob.sse, bounds=(lags[k - 1], lags[k + 1]), method="bounded", options={"xatol": LAG_XTOL_S}
+    )
+    rms = np.sqrt(sse / (3 * n))
+    return LagEstimate(float(res.x), float(np.sqrt(res.fun / (3 * n))), lags, rms, n)
+
+
+def import_streams(
+    gnss: str | os.PathLike | Mapping[str, ArrayLike] | Table,
+    attitude: str | os.PathLike | Mapping[str, ArrayLike] | Table,
+    mag: str | os.PathLike | Mapping[str, ArrayLike] | Table,
+    currents: str | os.PathLike | Mapping[str, ArrayLike] | Table | None = None,
+    *,
+    mag_lag_s: float | None = 0.0,
+    max_lag_s: float = DEFAULT_MAX_LAG_S,
+    max_gap_s: Mapping[str, float] | None = None,
+    min_fix_quality: float = DEFAULT_MIN_FIX_QUALITY,
+) -> StreamImport:
+    """Read (when given paths), validate and merge the streams, applying or estimating the lag.
+
+    The library face of ``asvsim import``: each stream is a CSV path (read by
+    :func:`asvsim.data.streams.read_stream`), a :class:`~asvsim.data.Table` or a mapping of
+    arrays. Every stream is validated, and the streams' time overlap checked, before the lag
+    is estimated; then :func:`asvsim.data.streams.merge_streams` builds the survey log.
+
+    Parameters
+    ----------
+    mag_lag_s : float or None
+        The magnetometer clock lag ``L`` (true time = ``t_mag - L``), s; None estimates it with
+        :func:`estimate_mag_lag` (over ``+-max_lag_s``, with the currents as regressors when
+        given) and records the estimate in ``lag_estimate``.
+    max_gap_s, min_fix_quality
+        As in :func:`asvsim.data.streams.merge_streams`.
+
+    Returns
+    -------
+    StreamImport
+    """
+    given = {"gnss": gnss, "attitude": attitude, "mag": mag}
+    if currents is not None:
+        given["currents"] = currents
+    tables = {}
+    for kind, s in given.items():
+        if isinstance(s, (str, os.PathLike)):
+            tables[kind] = read_stream(s, kind)
+        else:
+            tables[kind] = Table(check_stream(s, kind), source=getattr(s, "source", "memory"))
+    sources = {k: str(t.source) if t.source != "memory" else f"{k} stream" for k, t in tables.items()}
+    check_overlap({k: t.columns for k, t in tables.items()}, sources, 0.0 if mag_lag_s is None else mag_lag_s)
+    estimate = None
+    if mag_lag_s is None:
+        gaps = {**DEFAULT_MAX_GAP_S, **dict(max_gap_s or {})}
+        estimate = estimate_mag_lag(
+            tables["attitude"],
+            tables["mag"],
+            tables.get("currents"),
+            max_lag_s=max_lag_s,
+            max_attitude_gap_s=gaps["attitude"],
+        )
+        mag_lag_s = estimate.lag_s
+    result = merge_streams(
+        tables["gnss"],
+        tables["attitude"],
+        tables["mag"],
+        tables.get("currents"),
+        mag_lag_s=mag_lag_s,
+        max_gap_s=max_gap_s,
+        min_fix_quality=min_fix_quality,
+    )
+    result.lag_estimate = estimate
+    return result
+
+
+__all__ = ["DEFAULT_LAG_STEP_S", "DEFAULT_MAX_LAG_S", "LagEstimate", "estimate_mag_lag", "import_streams"]
