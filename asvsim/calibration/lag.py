@@ -196,14 +196,14 @@ def estimate_mag_lag(
         )
     sse = np.array([prob.sse(float(lag)) for lag in lags])
     k = int(np.argmin(sse))
+    if sse.max() - sse.min() <= 1e-9 * sse.max():
+        raise CalibrationError(
+            "lag estimate: the fit does not change with the lag (the attitude barely moves)"
+        )
     if k in (0, len(lags) - 1):
         raise CalibrationError(
             f"lag estimate: the best lag is at the edge of the scan ({lags[k]:g} s); widen the scan "
             f"(max lag {max_lag_s:g} s) or check the clocks"
-        )
-    if sse.max() - sse.min() <= 1e-9 * sse.max():
-        raise CalibrationError(
-            "lag estimate: the fit does not change with the lag (the attitude barely moves)"
         )
     res = minimize_scalar(
         prob.sse, bounds=(lags[k - 1], lags[k + 1]), method="bounded", options={"xatol": LAG_XTOL_S}
