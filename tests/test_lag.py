@@ -18,7 +18,7 @@ from synthetic_survey import B_REF, make_survey, typical_distortion
 
 import asvsim
 from asvsim.calibration import evaluate
-from asvsim.calibration.lag import estimate_mag_lag, import_streams
+from asvsim.calibration.lag import DEFAULT_LAG_STEP_S, estimate_mag_lag, import_streams
 from asvsim.errors import CalibrationError
 
 ATT_HZ, GNSS_HZ, MAG_HZ = 100.0, 10.0, 1.0
@@ -69,7 +69,7 @@ def test_an_injected_lag_is_recovered_within_one_attitude_interval(survey, lag_s
     est = estimate_mag_lag(att, mag)
     assert abs(est.lag_s - lag_s) < LAG_TOL_S, est
     # the scan's lowest grid point is the one next to the truth
-    assert abs(est.lags_s[np.argmin(est.residuals_nT)] - lag_s) <= 0.05 / 2 + 1e-9
+    assert abs(est.lags_s[np.argmin(est.residuals_nT)] - lag_s) <= DEFAULT_LAG_STEP_S / 2 + 1e-9
     # and the residual at the minimum is far below the one with no lag correction
     assert est.residual_nT < 0.2 * est.residuals_nT[np.argmin(np.abs(est.lags_s))]
 

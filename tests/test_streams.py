@@ -20,7 +20,7 @@ from asvsim.data.streams import (
     interpolate_positions,
     merge_streams,
 )
-from asvsim.errors import StreamError
+from asvsim.errors import LogFormatError, StreamError
 from asvsim.frames import euler_to_dcm, euler_to_quat, quat_to_dcm, quat_to_euler, slerp
 from asvsim.geo import LocalFrame
 
@@ -229,15 +229,23 @@ def test_check_stream_refuses_too_short_and_unknown_kinds():
 def test_fast_numeric_reader_equals_the_row_loop(tmp_path, monkeypatch):
     import asvsim.data.table as table
 
-    g, a, m, c, _ = make_streams(duration_s=10.0)
+    rng = np.random.default_rng(5)
+    v = rng.normal(0, 1, (20_000, 3)) * 10.0 ** rng.integers(-8, 5, (20_000, 3))  # 17 digits each
     path = tmp_path / "m.csv"
-    write_table(path, m)
+    path.write_text(
+        "time_s,mag_x_nT,note\r\n" + "".join(f"{i},{x!r},{y!r}\r\n" for i, (x, y, _) in enumerate(v.tolist()))
+    )
+    ragged = tmp_path / "ragged.csv"
+    ragged.write_text("time_s,mag_x_nT\n0,1\n1,2,3\n")
     fast = read_table(path, ("time_s", "mag_x_nT"))
+    with pytest.raises(LogFormatError, match="row 3 has 3 fields"):  # refused by the C parser too
+        read_table(ragged)
     monkeypatch.setattr(table, "_read_plain_numeric", lambda *args: None)
     slow = read_table(path, ("time_s", "mag_x_nT"))
-    assert list(fast) == list(slow)
+    assert list(fast) == list(slow) == ["time_s", "mag_x_nT", "note"]
     for k in slow:
-        np.testing.assert_array_equal(fast[k], slow[k])
+        np.testing.assert_array_equal(fast[k], slow[k])  # bit for bit, as Python's float() reads
+    np.testing.assert_array_equal(fast["mag_x_nT"], v[:, 0])
 
 
 # -- the command -------------------------------------------------------------------------------------------

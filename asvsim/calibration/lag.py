@@ -34,7 +34,6 @@ from asvsim.data.streams import (
     DEFAULT_MAX_GAP_S,
     DEFAULT_MIN_FIX_QUALITY,
     StreamImport,
-    attitude_quaternions,
     bracket,
     check_overlap,
     check_stream,
@@ -44,16 +43,20 @@ from asvsim.data.streams import (
 )
 from asvsim.data.table import Table
 from asvsim.errors import CalibrationError
-from asvsim.frames import quat_to_dcm, slerp
+from asvsim.frames import euler_to_dcm
 
 #: Default half-width of the lag scan, s: clock offsets of serial magnetometers behind an
 #: autopilot are tenths of a second (buffering, filtering, the logger's stamp on arrival).
 DEFAULT_MAX_LAG_S = 2.0
-#: Default step of the coarse scan, s: fine enough that the residual curve, about parabolic
-#: over a few tenths of a second around the minimum, has its lowest grid point next to it.
-DEFAULT_LAG_STEP_S = 0.05
+#: Default step of the coarse scan, s: the residual grows steeply and monotonically within a
+#: few tenths of a second of the true lag (a V about its minimum), so the lowest grid point is
+#: one next to it and the Brent search between its neighbours finds the minimum.
+DEFAULT_LAG_STEP_S = 0.1
 #: Brent refinement tolerance on the lag, s (a tenth of a 100 Hz attitude interval).
 LAG_XTOL_S = 1e-3
+#: Relative singular-value cut of the 9x9 (11x11) normal equations: columns that vary less
+#: than 1e-6 of the strongest (1e-12 in the Gram matrix) carry no information on the lag.
+GRAM_RCOND = 1e-12
 #: Fewest samples that must be usable at every lag of the scan: 10 unknowns per axis (nine
 #: entries of W and c) plus two per current column, and enough to average the noise.
 MIN_LAG_SAMPLES = 50
@@ -93,48 +96,58 @@ class LagEstimate:
 
 
 class _LagProblem:
-    """The fixed samples and regressors shared by every candidate lag."""
+    """The fixed samples and regressors shared by every candidate lag.
+
+    The rotation matrices of all attitude samples are made once; a candidate lag blends the two
+    that bracket each shifted time linearly, entry by entry (the chord of the slerp arc: for
+    samples ``d`` rad apart it leaves the arc by at most ``d^2 / 8`` rad, 4e-5 rad for 1 deg
+    between samples, a nanotesla at 30 000 nT). The least-squares residual comes from the
+    normal equations of the centred regressors (9 or 11 columns), so each candidate costs two
+    passes over the samples.
+    """
 
     def __init__(self, att: dict, mag: dict, currents: dict | None, lags: NDArray, max_gap_s: float) -> None:
         t_att = att["time_s"]
         t_mag = mag["time_s"]
         usable = np.ones(len(t_mag), bool)
-        for lag in lags:
-            t = t_mag - lag
-            _, _, inside = bracket(t_att, t)
-            usable &= inside & ~gap_mask(t_att, t, max_gap_s)
+        for lag in (lags[0], lags[-1]):  # the span test at the two ends covers every lag between
+            _, _, inside = bracket(t_att, t_mag - lag)
+            usable &= inside
             if currents is not None:
-                _, _, inside_c = bracket(currents["time_s"], t)
-                usable &= inside_c
+                usable &= bracket(currents["time_s"], t_mag - lag)[2]
+        for lag in lags:
+            usable &= ~gap_mask(t_att, t_mag - lag, max_gap_s)
         self.usable = usable
         self.t_att = t_att
-        self.q = attitude_quaternions(att["roll_deg"], att["pitch_deg"], att["yaw_deg"])
+        rad = np.radians
+        self.R = euler_to_dcm(rad(att["roll_deg"]), rad(att["pitch_deg"]), rad(att["yaw_deg"])).reshape(-1, 9)
         self.t_mag = t_mag[usable]
-        self.m = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
-        self.m = self.m - self.m.mean(axis=0)
+        m = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
+        self.m = m - m.mean(axis=0)
+        self.mm = float(np.sum(self.m * self.m))
         self.currents = currents
 
     def design(self, lag: float) -> NDArray:
-        """Regressors at ``lag``: vec(R) (9), a constant, and the currents."""
+        """Centred regressors at ``lag``: vec(R) (9) and the currents (the constant is the centring)."""
         t = self.t_mag - lag
         i, f, _ = bracket(self.t_att, t)
-        R = quat_to_dcm(slerp(self.q[i], self.q[i + 1], f)).reshape(len(t), 9)
-        cols = [R, np.ones((len(t), 1))]
+        R0 = self.R[i]
+        X = R0 + f[:, None] * (self.R[i + 1] - R0)
         if self.currents is not None:
             c = self.currents
-            cols.append(
-                np.column_stack(
-                    [np.interp(t, c["time_s"], c[k]) for k in ("current_port_A", "current_stbd_A")]
-                )
-            )
-        return np.hstack(cols)
+            cur = [np.interp(t, c["time_s"], c[k]) for k in ("current_port_A", "current_stbd_A")]
+            X = np.hstack([X, np.column_stack(cur)])
+        return X - X.mean(axis=0)
 
     def sse(self, lag: float) -> float:
-        """Residual sum of squares (nT^2, all three axes) of the least-squares fit at ``lag``."""
+        """Residual sum of squares (nT^2, all three axes) of the least-squares fit at ``lag``:
+        ``|m|^2 - b^T G^+ b`` with ``G = X^T X``, ``b = X^T m`` (``G^+`` the pseudo-inverse, for
+        columns that do not vary, such as R_zz with no tilt)."""
         X = self.design(lag)
-        coef, *_ = np.linalg.lstsq(X, self.m, rcond=None)
-        r = self.m - X @ coef
-        return float(np.sum(r * r))
+        G = X.T @ X
+        b = X.T @ self.m
+        coef = np.linalg.lstsq(G, b, rcond=GRAM_RCOND)[0]
+        return max(self.mm - float(np.sum(b * coef)), 0.0)
 
 
 def estimate_mag_lag(

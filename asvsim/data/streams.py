@@ -220,17 +220,6 @@ def read_stream(path: str | os.PathLike, kind: str) -> Table:
     return Table(check_stream(table, kind), source=str(path))
 
 
-def attitude_quaternions(roll_deg: ArrayLike, pitch_deg: ArrayLike, yaw_deg: ArrayLike) -> NDArray:
-    """Unit quaternions ``(n, 4)`` ``[w, x, y, z]`` of a ZYX attitude series (degrees), signs
-    chosen so that consecutive quaternions have a non-negative dot product (a continuous
-    path on the sphere, so an interpolation between neighbours takes the shorter arc)."""
-    q = euler_to_quat(np.radians(roll_deg), np.radians(pitch_deg), np.radians(yaw_deg))
-    if len(q) > 1:
-        flips = np.concatenate([[False], np.sum(q[1:] * q[:-1], axis=1) < 0.0])
-        q = np.where((np.cumsum(flips) % 2 == 1)[:, None], -q, q)
-    return q
-
-
 def bracket(t_src: NDArray, t_new: NDArray) -> tuple[NDArray, NDArray, NDArray]:
     """For each ``t_new``: index ``i`` of the source interval ``[t_src[i], t_src[i+1]]`` that
     holds it, the fraction ``f = (t - t_src[i]) / (t_src[i+1] - t_src[i])`` and whether it lies
@@ -260,25 +249,22 @@ def interpolate_attitude(
 ) -> tuple[NDArray, NDArray, NDArray]:
     """ZYX attitude at ``t_new`` by quaternion slerp between the bracketing samples.
 
-    ``q(t) = slerp(q_i, q_{i+1}, (t - t_i) / (t_{i+1} - t_i))`` with the quaternions of
-    :func:`attitude_quaternions` (:func:`asvsim.frames.slerp`): the body turns at a constant
-    rate about one axis between two samples, whatever the wrap of the yaw (359 deg to 1 deg is
-    a 2 deg turn) and however roll and yaw couple. Times outside the span take the end samples.
+    ``q(t) = slerp(q_i, q_{i+1}, (t - t_i) / (t_{i+1} - t_i))`` with ``q_i`` the quaternion of
+    sample i (:func:`asvsim.frames.euler_to_quat`, :func:`asvsim.frames.slerp`, which takes
+    the shorter arc): the body turns at a constant rate about one axis between two samples,
+    whatever the wrap of the yaw (359 deg to 1 deg is a 2 deg turn) and however roll and yaw
+    couple. Times outside the span take the end samples. Only the bracketing samples are
+    converted, so a 100 Hz stream onto 10 Hz costs what the 10 Hz output does.
 
     Returns
     -------
     (roll_deg, pitch_deg, yaw_deg)
         Degrees; roll in (-180, 180], pitch in [-90, 90], yaw in [0, 360).
     """
-    q = attitude_quaternions(roll_deg, pitch_deg, yaw_deg)
-    return attitude_from_quaternions(np.asarray(t_src, float), q, np.asarray(t_new, float))
-
-
-def attitude_from_quaternions(t_src: NDArray, q: NDArray, t_new: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """:func:`interpolate_attitude` on quaternions already made (``(n, 4)``, continuous signs)."""
     i, f, _ = bracket(t_src, t_new)
-    qi = slerp(q[i], q[i + 1], f)
-    roll, pitch, yaw = quat_to_euler(qi)
+    r, p, y = (np.radians(np.asarray(a, float)) for a in (roll_deg, pitch_deg, yaw_deg))
+    q = slerp(euler_to_quat(r[i], p[i], y[i]), euler_to_quat(r[i + 1], p[i + 1], y[i + 1]), f)
+    roll, pitch, yaw = quat_to_euler(q)
     return np.degrees(roll), np.degrees(pitch), np.mod(np.degrees(yaw), 360.0)
 
 
@@ -452,7 +438,6 @@ __all__ = [
     "STREAMS",
     "StreamImport",
     "StreamSpec",
-    "attitude_quaternions",
     "check_overlap",
     "check_stream",
     "gap_mask",
