@@ -116,12 +116,17 @@ class StreamImport:
     lag_estimate: Any = None
 
     def summary(self) -> str:
-        """One line: samples kept of the total, the lag, and each nonzero drop count."""
+        """One line: samples kept of the total, the lag, each nonzero drop count, and the GNSS
+        rows ignored for their fix quality."""
         c = self.counts
-        drops = ", ".join(f"{k} {v}" for k, v in c.items() if k not in ("mag_samples", "kept") and v)
+        skip = ("mag_samples", "kept", "gnss_rows_no_fix")
+        drops = ", ".join(f"{k} {v}" for k, v in c.items() if k not in skip and v)
+        nofix = c.get("gnss_rows_no_fix", 0)
         return (
             f"{c['kept']} of {c['mag_samples']} magnetometer samples kept, magnetometer lag "
-            f"{self.mag_lag_s:.3f} s" + (f"; dropped: {drops}" if drops else "")
+            f"{self.mag_lag_s:.3f} s"
+            + (f"; dropped: {drops}" if drops else "")
+            + (f"; {nofix} GNSS rows without a fix ignored" if nofix else "")
         )
 
 
