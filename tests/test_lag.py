@@ -22,10 +22,10 @@ from asvsim.calibration.lag import DEFAULT_LAG_STEP_S, estimate_mag_lag, import_
 from asvsim.errors import CalibrationError
 
 ATT_HZ, GNSS_HZ, MAG_HZ = 100.0, 10.0, 1.0
-#: Lag recovery tolerance, s: one attitude interval (at 100 Hz). Between two noisy attitude
-#: samples the slerp averages their noise, which lowers the residual a little there; that
-#: bias is below half an interval.
-LAG_TOL_S = 1.0 / ATT_HZ
+#: Lag recovery tolerance, s: a tenth of an attitude interval at 100 Hz (measured errors are
+#: 0.1-0.2 ms; without the estimator's running mean over the attitude they were 3 ms, pulled
+#: toward the middle of an interval, where blending two samples halves their noise).
+LAG_TOL_S = 0.1 / ATT_HZ
 
 
 @pytest.fixture(scope="module")
@@ -63,8 +63,8 @@ def f_rmse(log, truth, rows):
     ]
 
 
-@pytest.mark.parametrize("lag_s", [0.3, -0.25])
-def test_an_injected_lag_is_recovered_within_one_attitude_interval(survey, lag_s):
+@pytest.mark.parametrize("lag_s", [0.3, -0.25, 0.123])
+def test_an_injected_lag_is_recovered_within_a_tenth_of_an_attitude_interval(survey, lag_s):
     _, att, mag, _ = split(survey, lag_s)
     est = estimate_mag_lag(att, mag)
     assert abs(est.lag_s - lag_s) < LAG_TOL_S, est
@@ -193,13 +193,11 @@ def test_contract_on_a_simulated_survey_through_the_commands(tmp_path, capsys):
         )
         == 0
     )
+    # every sample kept, at times within calibrate's 1 ms row match of the truth's: the
+    # simulated run's own truth.csv evaluates the imported log as it does the synchronous one
     imported = asvsim.SurveyLog.read_csv(tmp_path / "log.csv")
-    rows = np.rint((imported["time_s"] - r.log["time_s"][0]) * MAG_HZ).astype(int)
-    # the truth of the same samples; its times differ from the imported ones by the error of the
-    # lag estimate (milliseconds), beyond calibrate's 1 ms row match, so they are set to them
-    truth_rows = r.truth.subset(rows)
-    assert np.max(np.abs(truth_rows["time_s"] - imported["time_s"])) < LAG_TOL_S
-    truth_rows.with_columns({"time_s": imported["time_s"]}).to_csv(tmp_path / "truth_rows.csv")
+    assert len(imported) == len(r.log)
+    assert np.max(np.abs(imported["time_s"] - r.truth["time_s"])) < LAG_TOL_S
     assert (
         main(
             [
@@ -210,7 +208,7 @@ def test_contract_on_a_simulated_survey_through_the_commands(tmp_path, capsys):
                 "--reference-ned",
                 ref,
                 "--truth",
-                str(tmp_path / "truth_rows.csv"),
+                str(tmp_path / "truth.csv"),
                 "--out",
                 str(tmp_path / "cal_imp"),
             ]

@@ -91,7 +91,7 @@ def test_positions_are_interpolated_along_the_straight_line_between_fixes():
     lat, lon = interpolate_positions([0.0, 10.0], [LAT0, lat1], [LON0, lon1], [5.0, 2.5])
     mid = geod.npts(LON0, LAT0, lon1, lat1, 1)[0]
     _, _, d = geod.inv(lon[0], lat[0], mid[0], mid[1])
-    assert d < 0.01  # metres; interpolating the degrees is off by ~0.3 m here
+    assert d < 0.01  # metres; interpolating the degrees is off by 0.06 m here (6 m over 20 km)
     _, _, d1 = geod.inv(LON0, LAT0, lon[1], lat[1])
     assert abs(d1 - 500.0) < 0.01
     lat2, lon2 = interpolate_positions([0.0, 1.0], [LAT0, LAT0], [359.9, 359.9001], [0.5])

@@ -52,8 +52,15 @@ DEFAULT_MAX_LAG_S = 2.0
 #: few tenths of a second of the true lag (a V about its minimum), so the lowest grid point is
 #: one next to it and the Brent search between its neighbours finds the minimum.
 DEFAULT_LAG_STEP_S = 0.1
-#: Brent refinement tolerance on the lag, s (a tenth of a 100 Hz attitude interval).
-LAG_XTOL_S = 1e-3
+#: Brent refinement tolerance on the lag, s (a hundredth of a 100 Hz attitude interval).
+LAG_XTOL_S = 1e-4
+#: Width of the running mean over the attitude's rotation matrices before the scan, s. Blending
+#: two raw noisy samples halves their noise variance half way between them, so the residual
+#: dips there and pulls the estimate toward mid-interval (measured: 3 ms at 100 Hz, tests/
+#: test_lag.py); after a k-sample mean the dip is k times shallower (0.1 ms with 11 samples).
+#: A 0.1 s boxcar leaves a 0.5 Hz wave's amplitude within 0.4 % (sinc(pi f T)) and a steady
+#: turn unchanged; an attitude stream slower than 20 Hz is not smoothed.
+LAG_SMOOTH_S = 0.1
 #: Relative singular-value cut of the 9x9 (11x11) normal equations: columns that vary less
 #: than 1e-6 of the strongest (1e-12 in the Gram matrix) carry no information on the lag.
 GRAM_RCOND = 1e-12
@@ -98,7 +105,8 @@ class LagEstimate:
 class _LagProblem:
     """The fixed samples and regressors shared by every candidate lag.
 
-    The rotation matrices of all attitude samples are made once; a candidate lag blends the two
+    The rotation matrices of all attitude samples are made once and smoothed by a centred
+    running mean over :data:`LAG_SMOOTH_S`; a candidate lag blends the two
     that bracket each shifted time linearly, entry by entry (the chord of the slerp arc: for
     samples ``d`` rad apart it leaves the arc by at most ``d^2 / 8`` rad, 4e-5 rad for 1 deg
     between samples, a nanotesla at 30 000 nT). The least-squares residual comes from the
@@ -119,8 +127,12 @@ class _LagProblem:
             usable &= ~gap_mask(t_att, t_mag - lag, max_gap_s)
         self.usable = usable
         self.t_att = t_att
+        from scipy.ndimage import uniform_filter1d
+
         rad = np.radians
-        self.R = euler_to_dcm(rad(att["roll_deg"]), rad(att["pitch_deg"]), rad(att["yaw_deg"])).reshape(-1, 9)
+        R = euler_to_dcm(rad(att["roll_deg"]), rad(att["pitch_deg"]), rad(att["yaw_deg"])).reshape(-1, 9)
+        width = int(round(LAG_SMOOTH_S / float(np.median(np.diff(t_att))))) | 1  # odd: centred
+        self.R = uniform_filter1d(R, size=width, axis=0, mode="nearest") if width > 1 else R
         self.t_mag = t_mag[usable]
         m = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
         self.m = m - m.mean(axis=0)

@@ -283,9 +283,9 @@ def interpolate_positions(
     """Latitude and longitude at ``t_new``, interpolated linearly in a local tangent plane.
 
     The fixes go to north/east metres in ``frame`` (default: the local frame at the first fix),
-    each coordinate is interpolated linearly in time, and the result returns to WGS84. Over a
-    survey (kilometres) this is the straight line between fixes, where interpolating degrees
-    would bend it (a degree of longitude is shorter than one of latitude). Longitudes come
+    each coordinate is interpolated linearly in time, and the result returns to WGS84: the
+    straight line between fixes, which interpolating degrees bends (by 0.06 m at the middle of
+    2 km north-east at 35 deg N; a degree of longitude is shorter than one of latitude). Longitudes come
     back in the input's convention (0..360 when any input longitude exceeds 180).
     """
     lat = np.asarray(lat_deg, float)
