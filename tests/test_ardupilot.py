@@ -322,3 +322,12 @@ def test_import_ardupilot_tlog_through_the_cli(tmp_path, capsys):
     # every magnetometer sample, but perhaps the last: the currents, placed on the boot clock
     # through the receive stamps, may end a microsecond before it
     assert len(log) >= int(DURATION_S / 0.2) - 1 and "current_port_A" in log and "alt_m" in log
+
+
+def test_without_pymavlink_the_error_says_how_to_install_it(tmp_path, monkeypatch):
+    import sys
+
+    path = write_bin(tmp_path / "log.bin")
+    monkeypatch.setitem(sys.modules, "pymavlink", None)  # import pymavlink now raises ImportError
+    with pytest.raises(StreamError, match=r"pip install 'asvsim\[io\]'"):
+        read_autopilot_log(path)

@@ -375,3 +375,29 @@ def test_out_that_is_a_folder_or_an_input_is_refused(tmp_path, capsys):
     assert "is a folder" in capsys.readouterr().err
     assert main([*base, "--out", str(paths["mag"]), "--force"]) == 2
     assert "is the input" in capsys.readouterr().err
+
+
+def test_sensor_offset_puts_the_position_at_the_magnetometer():
+    """p_sensor = p_antenna + R_nb r: the shift between the runs with and without the lever arm is
+    the arm rotated by scipy's rotation of the true attitude (turning through every heading)."""
+    g, a, m, c, tm = make_streams()
+    arm = np.array([2.0, -0.5, 0.3])  # forward, starboard, down, m
+    plain = merge_streams(g, a, m, c).log
+    moved = merge_streams(g, a, m, c, sensor_offset_m=arm).log
+    frame = LocalFrame(LAT0, LON0)
+    n0, e0 = frame.to_ned(plain["lat_deg"], plain["lon_deg"])
+    n1, e1 = frame.to_ned(moved["lat_deg"], moved["lon_deg"])
+    r, p, y, *_ = truth(tm)
+    want = Rotation.from_euler("ZYX", np.column_stack([y, p, r]), degrees=True).apply(arm)
+    np.testing.assert_allclose(np.column_stack([n1 - n0, e1 - e0]), want[:, :2], atol=2e-3)
+    with pytest.raises(StreamError, match="three finite numbers"):
+        merge_streams(g, a, m, c, sensor_offset_m=[1.0, 2.0])
+
+
+def test_sensor_offset_option(tmp_path, capsys):
+    paths, tm = write_streams(tmp_path, duration_s=10.0)
+    out = tmp_path / "log.csv"
+    base = ["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]
+    assert main([*base, "--sensor-offset-m", "1,2"]) == 2
+    assert "expected three numbers" in capsys.readouterr().err and not out.exists()
+    assert main([*base, "--sensor-offset-m", "0,0,0"]) == 0

@@ -247,6 +247,7 @@ def import_streams(
     max_lag_s: float = DEFAULT_MAX_LAG_S,
     max_gap_s: Mapping[str, float] | None = None,
     min_fix_quality: float = DEFAULT_MIN_FIX_QUALITY,
+    sensor_offset_m: ArrayLike | None = None,
 ) -> StreamImport:
     """Read (when given paths), validate and merge the streams, applying or estimating the lag.
 
@@ -261,7 +262,7 @@ def import_streams(
         The magnetometer clock lag ``L`` (true time = ``t_mag - L``), s; None estimates it with
         :func:`estimate_mag_lag` (over ``+-max_lag_s``, with the currents as regressors when
         given) and records the estimate in ``lag_estimate``.
-    max_gap_s, min_fix_quality
+    max_gap_s, min_fix_quality, sensor_offset_m
         As in :func:`asvsim.data.streams.merge_streams`.
 
     Returns
@@ -298,6 +299,7 @@ def import_streams(
         mag_lag_s=mag_lag_s,
         max_gap_s=max_gap_s,
         min_fix_quality=min_fix_quality,
+        sensor_offset_m=sensor_offset_m,
     )
     result.lag_estimate = estimate
     return result

@@ -88,6 +88,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
             help=f"drop samples inside {kind} gaps longer than S seconds (default {default:g})",
         )
     p.add_argument(
+        "--sensor-offset-m",
+        metavar="X,Y,Z",
+        help="magnetometer position relative to the GNSS antenna, body frame FRD (forward, starboard, "
+        "down), m: the log's positions become the magnetometer's (default: the antenna's)",
+    )
+    p.add_argument(
         "--min-fix-quality", default="1", metavar="Q", help="ignore GNSS rows below this fix quality"
     )
     p.add_argument("--out", required=True, metavar="LOG.csv", help="the survey-log CSV to write (atomically)")
@@ -127,7 +133,7 @@ def _options(args: argparse.Namespace) -> dict:
     from asvsim.errors import StreamError
 
     o: dict[str, Any] = {
-        "max_lag_s": number(args.max_lag_s, "--max-lag-s", 0.0, 3600.0, StreamError),
+        "max_lag_s": number(args.max_lag_s, "--max-lag-s", 0.0, error=StreamError),
         "min_fix_quality": number(args.min_fix_quality, "--min-fix-quality", error=StreamError),
         "mag_lag_s": None,
     }
@@ -157,6 +163,14 @@ def _options(args: argparse.Namespace) -> dict:
     if any(v != int(v) for v in inst) or inst[0] == inst[1]:
         raise StreamError(f"--current-instances {args.current_instances!r}: two different instance numbers")
     o["current_instances"] = (int(inst[0]), int(inst[1]))
+    o["sensor_offset_m"] = None
+    if args.sensor_offset_m is not None:
+        parts = args.sensor_offset_m.split(",")
+        if len(parts) != 3:
+            raise StreamError(
+                f"--sensor-offset-m {args.sensor_offset_m!r}: expected three numbers X,Y,Z in m"
+            )
+        o["sensor_offset_m"] = [number(x, "--sensor-offset-m", error=StreamError) for x in parts]
     return o
 
 
@@ -215,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
         max_lag_s=opts["max_lag_s"],
         max_gap_s=opts["max_gap_s"],
         min_fix_quality=opts["min_fix_quality"],
+        sensor_offset_m=opts["sensor_offset_m"],
     )
     table, lined = _add_line_columns(result.log)
     table.to_csv(out)

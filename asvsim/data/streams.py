@@ -39,7 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from asvsim.data.surveylog import SurveyLog
 from asvsim.data.table import Table, column_range, read_table
 from asvsim.errors import StreamError
-from asvsim.frames import euler_to_quat, quat_to_euler, slerp
+from asvsim.frames import body_to_ned, euler_to_dcm, euler_to_quat, quat_to_euler, slerp
 from asvsim.geo import LocalFrame
 
 
@@ -279,14 +279,17 @@ def interpolate_positions(
     lon_deg: ArrayLike,
     t_new: ArrayLike,
     frame: LocalFrame | None = None,
+    offset_ne_m: ArrayLike | None = None,
 ) -> tuple[NDArray, NDArray]:
     """Latitude and longitude at ``t_new``, interpolated linearly in a local tangent plane.
 
     The fixes go to north/east metres in ``frame`` (default: the local frame at the first fix),
-    each coordinate is interpolated linearly in time, and the result returns to WGS84: the
-    straight line between fixes, which interpolating degrees bends (by 0.06 m at the middle of
-    2 km north-east at 35 deg N; a degree of longitude is shorter than one of latitude). Longitudes come
-    back in the input's convention (0..360 when any input longitude exceeds 180).
+    each coordinate is interpolated linearly in time, ``offset_ne_m`` (shape ``(len(t_new), 2)``,
+    north and east metres, e.g. a lever arm rotated to NED) is added, and the result returns to
+    WGS84: the straight line between fixes, which interpolating degrees bends (by 0.06 m at
+    the middle of 2 km north-east at 35 deg N; a degree of longitude is shorter than one of
+    latitude). Longitudes come back in the input's convention (0..360 when any input
+    longitude exceeds 180).
     """
     lat = np.asarray(lat_deg, float)
     lon = np.asarray(lon_deg, float)
@@ -294,7 +297,11 @@ def interpolate_positions(
     north, east = frame.to_ned(lat, lon)
     t_src = np.asarray(t_src, float)
     t_new = np.asarray(t_new, float)
-    out_lat, out_lon = frame.to_geodetic(np.interp(t_new, t_src, north), np.interp(t_new, t_src, east))
+    n, e = np.interp(t_new, t_src, north), np.interp(t_new, t_src, east)
+    if offset_ne_m is not None:
+        off = np.asarray(offset_ne_m, float).reshape(len(t_new), 2)
+        n, e = n + off[:, 0], e + off[:, 1]
+    out_lat, out_lon = frame.to_geodetic(n, e)
     if np.any(lon > 180.0):
         out_lon = np.mod(out_lon, 360.0)
     return np.asarray(out_lat, float), np.asarray(out_lon, float)
@@ -331,6 +338,7 @@ def merge_streams(
     mag_lag_s: float = 0.0,
     max_gap_s: Mapping[str, float] | None = None,
     min_fix_quality: float = DEFAULT_MIN_FIX_QUALITY,
+    sensor_offset_m: ArrayLike | None = None,
 ) -> StreamImport:
     """Interpolate the GNSS, attitude and current streams onto the magnetometer's true times.
 
@@ -347,6 +355,11 @@ def merge_streams(
         :data:`DEFAULT_MAX_GAP_S`.
     min_fix_quality : float
         GNSS rows with a ``fix_quality`` below this are removed before interpolation.
+    sensor_offset_m : array_like (3,), optional
+        Position of the magnetometer relative to the GNSS antenna in the body frame FRD
+        (forward, starboard, down), m. The logged position is then the magnetometer's:
+        ``p_sensor = p_antenna + R_nb r`` (north and east; ``R_nb`` the interpolated attitude).
+        None: the GNSS positions as they are.
 
     Returns
     -------
@@ -362,6 +375,12 @@ def merge_streams(
     """
     if not np.isfinite(mag_lag_s):
         raise StreamError(f"magnetometer lag {mag_lag_s!r} s is not finite")
+    if sensor_offset_m is not None:
+        lever = np.asarray(sensor_offset_m, float).reshape(-1)
+        if lever.shape != (3,) or not np.all(np.isfinite(lever)):
+            raise StreamError(
+                f"sensor offset {sensor_offset_m!r}: three finite numbers (forward, starboard, down) m"
+            )
     limits = dict(DEFAULT_MAX_GAP_S)
     for k, v in dict(max_gap_s or {}).items():
         if k not in limits:
@@ -406,9 +425,13 @@ def merge_streams(
             f"{sources['mag']}: no magnetometer sample lies within every stream outside its gaps"
         )
     tk = t[keep]
-    lat, lon = interpolate_positions(g["time_s"], g["lat_deg"], g["lon_deg"], tk)
     a = cols["attitude"]
     roll, pitch, yaw = interpolate_attitude(a["time_s"], a["roll_deg"], a["pitch_deg"], a["yaw_deg"], tk)
+    offset = None
+    if sensor_offset_m is not None:  # the lever arm, body FRD, rotated to NED at each sample
+        R = euler_to_dcm(np.radians(roll), np.radians(pitch), np.radians(yaw))
+        offset = body_to_ned(R, lever)[:, :2]
+    lat, lon = interpolate_positions(g["time_s"], g["lat_deg"], g["lon_deg"], tk, offset_ne_m=offset)
     out: dict[str, NDArray] = {
         "time_s": tk,
         "lat_deg": lat,
