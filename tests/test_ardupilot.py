@@ -9,6 +9,7 @@ Known motion goes in, and the streams read back must hold it in the documented u
 
 from __future__ import annotations
 
+import datetime
 import struct
 
 import numpy as np
@@ -22,7 +23,13 @@ from asvsim.data.ardupilot import read_autopilot_log  # noqa: E402
 from asvsim.errors import StreamError  # noqa: E402
 
 LAT0, LON0 = 35.3584, 126.8216
-BOOT_UNIX_S = 1.7e9  # the receive clock of the tlog: boot happened at this Unix time
+#: The autopilot booted at 2025-05-20 03:00:00 UTC ...
+BOOT_UTC = datetime.datetime(2025, 5, 20, 3, 0, 0, tzinfo=datetime.UTC)
+BOOT_UNIX_S = BOOT_UTC.timestamp()
+#: ... which is this GPS week and second of week (GPS time runs 18 leap seconds ahead of UTC
+#: since 2017; its epoch is 1980-01-06 00:00 UTC).
+_GPS_S = (BOOT_UTC - datetime.datetime(1980, 1, 6, tzinfo=datetime.UTC)).total_seconds() + 18.0
+BOOT_GPS_WEEK, BOOT_GPS_TOW_S = divmod(_GPS_S, 7 * 86400.0)
 DURATION_S = 40.0
 
 
@@ -39,7 +46,7 @@ def motion(t):
 
 
 # -- MAVLink telemetry (.tlog) ---------------------------------------------------------------------
-def write_tlog(path, latency_s: float = 0.05, compass1_offset_mG=(7, -3, 5)):
+def write_tlog(path, latency_s: float = 0.05, compass1_offset_mG=(7, -3, 5), system_time: bool = True):
     from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
     mav = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
@@ -78,6 +85,11 @@ def write_tlog(path, latency_s: float = 0.05, compass1_offset_mG=(7, -3, 5)):
         )
         for k in range(2):
             add(t, mavlink.MAVLink_battery_status_message(k, 0, 0, 0, [0] * 10, int(ca[k] + 100), -1, -1, 50))
+        if system_time:
+            add(
+                t,
+                mavlink.MAVLink_system_time_message(int(round((BOOT_UNIX_S + t) * 1e6)), int(round(t * 1e3))),
+            )
     recs.sort(key=lambda r: r[0])
     with open(path, "wb") as f:
         for stamp, msg in recs:
@@ -201,6 +213,7 @@ def write_bin(path, reboot: bool = False):
         mag, cur = mag[0], cur[0]
         us = int(t * 1e6)
         status = 1 if 10.0 <= t < 12.0 else 3  # two seconds without a fix
+        tow_ms = int(round((BOOT_GPS_TOW_S + t) * 1e3))
         recs.append(
             (
                 t,
@@ -209,8 +222,8 @@ def write_bin(path, reboot: bool = False):
                     us,
                     0,
                     status,
-                    0,
-                    0,
+                    tow_ms,
+                    int(BOOT_GPS_WEEK),
                     10,
                     90,
                     int(round(lat * 1e7)),
@@ -331,3 +344,16 @@ def test_without_pymavlink_the_error_says_how_to_install_it(tmp_path, monkeypatc
     monkeypatch.setitem(sys.modules, "pymavlink", None)  # import pymavlink now raises ImportError
     with pytest.raises(StreamError, match=r"pip install 'asvsim\[io\]'"):
         read_autopilot_log(path)
+
+
+def test_boot_time_in_utc_from_gps_week_and_system_time(tmp_path, capsys):
+    df = read_autopilot_log(write_bin(tmp_path / "log.bin"))
+    assert df.boot_unix_source == "GPS GWk/GMS" and abs(df.boot_unix_s - BOOT_UNIX_S) < 1e-3
+    tl = read_autopilot_log(write_tlog(tmp_path / "a.tlog"))
+    assert tl.boot_unix_source == "SYSTEM_TIME" and abs(tl.boot_unix_s - BOOT_UNIX_S) < 1e-3
+    rx = read_autopilot_log(write_tlog(tmp_path / "b.tlog", latency_s=0.05, system_time=False))
+    assert rx.boot_unix_source == "tlog receive stamps" and abs(rx.boot_unix_s - (BOOT_UNIX_S + 0.05)) < 1e-3
+    out = tmp_path / "log.csv"
+    assert main(["import", "--ardupilot", str(tmp_path / "log.bin"), "--out", str(out)]) == 0
+    log = SurveyLog.read_csv(out)
+    np.testing.assert_allclose(log["time_unix_s"] - log["time_s"], BOOT_UNIX_S, atol=1e-3)

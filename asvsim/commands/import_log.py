@@ -221,8 +221,10 @@ def run(args: argparse.Namespace) -> int:
         )
         tables = log.tables()
         sources = [tables.get(k) for k in ("gnss", "attitude", "mag", "currents")]
+        boot_unix_s = log.boot_unix_s
     else:
         sources = [getattr(args, f) for f in ("gnss", "attitude", "mag", "currents")]
+        boot_unix_s = None
     result = import_streams(
         *sources,
         mag_lag_s=opts["mag_lag_s"],
@@ -231,7 +233,10 @@ def run(args: argparse.Namespace) -> int:
         min_fix_quality=opts["min_fix_quality"],
         sensor_offset_m=opts["sensor_offset_m"],
     )
-    table, lined = _add_line_columns(result.log)
+    table = result.log
+    if boot_unix_s is not None:  # UTC of each row, for a base station's record
+        table = table.with_columns({"time_unix_s": table["time_s"] + boot_unix_s})
+    table, lined = _add_line_columns(table)
     table.to_csv(out)
     print(f"import: {result.summary()}")
     if result.lag_estimate is not None:

@@ -53,6 +53,8 @@ from asvsim.errors import StreamError
 NT_PER_MILLIGAUSS = 100.0
 #: MAVLink GPS_FIX_TYPE (also ArduPilot's DataFlash GPS Status) -> NMEA GGA quality indicator.
 FIX_TYPE_TO_QUALITY = {0: 0, 1: 0, 2: 0, 3: 1, 4: 2, 5: 5, 6: 4, 7: 0, 8: 0}
+#: GPS_FIX_TYPE of a 3D fix: fixes at least this good date the boot (GPS week and time of week).
+GPS_FIX_3D = 3
 #: MAVLink integer scalings: degE7 positions, mm altitudes, cA currents.
 DEG_PER_DEGE7 = 1e-7
 M_PER_MM = 1e-3
@@ -62,6 +64,11 @@ A_PER_CA = 1e-2
 TLOG_COMPASS_MESSAGES = ("RAW_IMU", "SCALED_IMU2", "SCALED_IMU3")
 #: Extensions read as MAVLink telemetry; anything else is read as DataFlash.
 TLOG_SUFFIXES = (".tlog", ".mavlink")
+#: Unix time of the GPS epoch (1980-01-06 00:00:00 UTC), s, and the seconds of a GPS week.
+GPS_EPOCH_UNIX_S = 315_964_800.0
+GPS_WEEK_S = 604_800.0
+#: GPS time minus UTC, s: 18 leap seconds since 2017-01-01 (IERS Bulletin C; none added since).
+GPS_MINUS_UTC_S = 18.0
 #: Current sources accepted by :func:`read_autopilot_log`.
 CURRENT_SOURCES = ("auto", "esc", "bat", "none")
 
@@ -82,12 +89,22 @@ class AutopilotLog:
         delivered a message twice).
     source : str
         The log's path.
+    boot_unix_s : float or None
+        Unix time (UTC, s) of the autopilot's boot, so ``time_s + boot_unix_s`` is the UTC
+        time of a row (for a base station's record): from the GPS week and time of week of the
+        fixes in DataFlash (``GWk``, ``GMS``; to within the receiver's reporting delay, tenths
+        of a second), from ``SYSTEM_TIME`` in telemetry, else from the ground station's receive
+        stamps; None when the log has neither.
+    boot_unix_source : str
+        Where ``boot_unix_s`` came from.
     """
 
     streams: dict[str, dict[str, NDArray]]
     messages: dict[str, str]
     source: str
     duplicates: dict[str, int] = field(default_factory=dict)
+    boot_unix_s: float | None = None
+    boot_unix_source: str = "none"
 
     def tables(self) -> dict[str, Table]:
         """The streams as :class:`~asvsim.data.Table` objects whose ``source`` names the log and
@@ -160,7 +177,7 @@ def _read_dataflash(
     else:
         mag_names = {mag_message}
     wanted = sorted({"GPS", "GPS2", "ATT", "ESC", "BAT", "BAT2", *mag_names})
-    gnss, att, mag = [], [], []
+    gnss, att, mag, boot_unix = [], [], [], []
     cur: dict[str, dict[int, list]] = {"esc": {}, "bat": {}}
     while True:
         m = conn.recv_match(type=wanted)
@@ -174,6 +191,10 @@ def _read_dataflash(
             if inst == gps:
                 status = int(_get(m, "Status", 3))
                 gnss.append((t, m.Lat, m.Lng, _get(m, "Alt", np.nan), FIX_TYPE_TO_QUALITY.get(status, 0)))
+                week, tow_ms = _get(m, "GWk", 0), _get(m, "GMS", 0)
+                if status >= GPS_FIX_3D and week > 0:
+                    gps_s = GPS_EPOCH_UNIX_S + week * GPS_WEEK_S + tow_ms * 1e-3
+                    boot_unix.append(gps_s - GPS_MINUS_UTC_S - t)
         elif name == "ATT":
             att.append((t, m.Roll, m.Pitch, m.Yaw))
         elif name in mag_names:
@@ -188,7 +209,7 @@ def _read_dataflash(
             inst = (1 if name == "BAT2" else 0) if inst is None else inst
             cur[group].setdefault(inst, []).append((t, float(m.Curr)))
     mag_label = f"{mag_message} {','.join(mag_fields)}" if mag_message else f"MAG I={compass}"
-    return _assemble(
+    log = _assemble(
         path,
         gnss,
         att,
@@ -200,6 +221,9 @@ def _read_dataflash(
         {"esc": "ESC", "bat": "BAT"},
         attitude_deg=True,
     )
+    if boot_unix:
+        log.boot_unix_s, log.boot_unix_source = float(np.median(boot_unix)), "GPS GWk/GMS"
+    return log
 
 
 def _assemble(
@@ -265,10 +289,13 @@ def _read_tlog(
     mag_name = mag_message or TLOG_COMPASS_MESSAGES[compass]
     if mag_message is None:
         mag_fields, mag_scale_nT = ("xmag", "ymag", "zmag"), NT_PER_MILLIGAUSS
-    wanted = sorted({"GPS_RAW_INT", "ATTITUDE", "BATTERY_STATUS", "ESC_TELEMETRY_1_TO_4", mag_name})
+    wanted = sorted(
+        {"GPS_RAW_INT", "ATTITUDE", "BATTERY_STATUS", "ESC_TELEMETRY_1_TO_4", "SYSTEM_TIME", mag_name}
+    )
     rows: dict[str, list] = {"gnss": [], "attitude": [], "mag": []}
     offsets = []  # receive stamp minus boot time, from ATTITUDE
     cur_rows = []  # (group, instance, boot time or None, receive stamp, current A)
+    system_time = []  # Unix time minus boot time, from SYSTEM_TIME
     while True:
         m = conn.recv_match(type=wanted)
         if m is None:
@@ -297,6 +324,8 @@ def _read_tlog(
         elif name == "ESC_TELEMETRY_1_TO_4":
             for k, c in enumerate(m.current):
                 cur_rows.append(("esc", k, t, m._timestamp, c * A_PER_CA))
+        elif name == "SYSTEM_TIME" and m.time_unix_usec > 0 and t is not None:
+            system_time.append(m.time_unix_usec * 1e-6 - t)
     if not offsets:
         raise StreamError(f"{path}: no ATTITUDE messages with time_boot_ms for the attitude stream")
     offset = float(np.median(offsets))
@@ -315,7 +344,7 @@ def _read_tlog(
         "attitude": "ATTITUDE",
         "mag": f"{mag_name} {','.join(mag_fields)}" if mag_message else f"{mag_name} (compass {compass})",
     }
-    return _assemble(
+    log = _assemble(
         path,
         gnss,
         att,
@@ -327,6 +356,11 @@ def _read_tlog(
         {"esc": "ESC_TELEMETRY_1_TO_4", "bat": "BATTERY_STATUS"},
         attitude_deg=False,
     )
+    if system_time:
+        log.boot_unix_s, log.boot_unix_source = float(np.median(system_time)), "SYSTEM_TIME"
+    else:
+        log.boot_unix_s, log.boot_unix_source = offset, "tlog receive stamps"
+    return log
 
 
 #: A MAVLink ``time_usec`` above this (us) is a Unix time, not a time since boot (1e15 us is
