@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from asvsim.calibration.lag import estimate_mag_lag, import_streams
+from asvsim.commands.import_log import LOG_FORMATS
 from asvsim.data import write_table
 from asvsim.geo import LocalFrame
 
@@ -86,7 +87,7 @@ def bench_import(repeats: int = 3) -> dict:
 
         def run_import():
             res = import_streams(paths["gnss"], paths["attitude"], paths["mag"], mag_lag_s=LAG_S)
-            res.log.to_csv(out)
+            write_table(out, res.log.columns, formats=LOG_FORMATS)  # as asvsim import writes it
             return res
 
         t_import, res = _best_of(run_import, repeats)

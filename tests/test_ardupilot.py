@@ -357,3 +357,4 @@ def test_boot_time_in_utc_from_gps_week_and_system_time(tmp_path, capsys):
     assert main(["import", "--ardupilot", str(tmp_path / "log.bin"), "--out", str(out)]) == 0
     log = SurveyLog.read_csv(out)
     np.testing.assert_allclose(log["time_unix_s"] - log["time_s"], BOOT_UNIX_S, atol=1e-3)
+    assert np.any(log["time_unix_s"] % 1.0 > 0.1)  # sub-second UTC survives the CSV

@@ -15,6 +15,9 @@ from typing import Any
 
 from asvsim.commands import FORCE_HELP, number
 
+#: printf formats of the log's columns beyond the tables' default %.10g: a Unix time
+#: (``time_unix_s`` ~ 1.7e9 s) keeps its microseconds, which %.10g would round to seconds.
+LOG_FORMATS = {"time_unix_s": "%.6f"}
 LAG_HELP = (
     "magnetometer clock lag L in s: a sample stamped t_mag was taken at t_mag - L (L > 0: the "
     "magnetometer stamps late). Default 0"
@@ -205,6 +208,7 @@ def run(args: argparse.Namespace) -> int:
     out = _check_out_file(args.out, args.force, inputs)
 
     from asvsim.calibration.lag import import_streams
+    from asvsim.data import write_table
 
     if args.ardupilot:
         from asvsim.data.ardupilot import read_autopilot_log
@@ -237,7 +241,7 @@ def run(args: argparse.Namespace) -> int:
     if boot_unix_s is not None:  # UTC of each row, for a base station's record
         table = table.with_columns({"time_unix_s": table["time_s"] + boot_unix_s})
     table, lined = _add_line_columns(table)
-    table.to_csv(out)
+    write_table(out, table.columns, formats=LOG_FORMATS)
     print(f"import: {result.summary()}")
     if result.lag_estimate is not None:
         e = result.lag_estimate

@@ -235,26 +235,34 @@ def _read_plain_numeric(path: Path, text: str, required: tuple[str, ...]) -> dic
     return out
 
 
-def write_table(path: str | os.PathLike, columns: Mapping[str, ArrayLike], fmt: str = "%.10g") -> None:
+def write_table(
+    path: str | os.PathLike,
+    columns: Mapping[str, ArrayLike],
+    fmt: str = "%.10g",
+    formats: Mapping[str, str] | None = None,
+) -> None:
     """Write ``{column: array}`` as a CSV with a header row, atomically.
 
-    Values are written with ``fmt`` (a printf format); integer-valued columns whose dtype
-    is an integer are written as integers. The output is byte-identical for equal inputs.
+    Values are written with ``fmt`` (a printf format), or with ``formats[name]`` for the
+    columns it names (e.g. ``{"time_unix_s": "%.6f"}``: a Unix time keeps its microseconds,
+    which %.10g would round to seconds); integer-valued columns whose dtype is an integer are
+    written as integers. The output is byte-identical for equal inputs.
     """
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
     n = {len(a) for a in arrays}
     if len(n) > 1:
         raise ValueError(f"columns have different lengths: {sorted(n)}")
-    fmts = ["%d" if np.issubdtype(a.dtype, np.integer) else fmt for a in arrays]
-    table = np.empty((len(arrays[0]) if arrays else 0, len(arrays)), dtype=object)
-    for k, a in enumerate(arrays):
-        table[:, k] = a
+    per = dict(formats or {})
+    fmts = [
+        per.get(name, "%d" if np.issubdtype(a.dtype, np.integer) else fmt)
+        for name, a in zip(names, arrays, strict=True)
+    ]
     line = ",".join(fmts) + "\n"
+    rows = zip(*(a.tolist() for a in arrays), strict=True)  # Python scalars: as numpy ones, faster
     with atomic_open(path, "w", newline="") as f:
         f.write(",".join(names) + "\n")
-        for row in table:
-            f.write(line % tuple(row))
+        f.writelines(map(line.__mod__, rows))
 
 
 class Table:
