@@ -294,7 +294,7 @@ def test_import_writes_the_survey_log_that_calibrate_reads(tmp_path, capsys):
     text = capsys.readouterr().out
     assert f"{len(tm)} of {len(tm)} magnetometer samples kept, magnetometer lag 0.250 s" in text
     log = SurveyLog.read_csv(out)
-    np.testing.assert_allclose(log["time_s"], tm, atol=1e-9)
+    np.testing.assert_allclose(log["time_s"], tm, atol=1e-6)  # written to the microsecond
     assert list(log)[:9] == [
         "time_s",
         "lat_deg",
@@ -401,3 +401,17 @@ def test_sensor_offset_option(tmp_path, capsys):
     assert main([*base, "--sensor-offset-m", "1,2"]) == 2
     assert "expected three numbers" in capsys.readouterr().err and not out.exists()
     assert main([*base, "--sensor-offset-m", "0,0,0"]) == 0
+
+
+def test_streams_stamped_in_unix_time_keep_their_sub_second_times(tmp_path, capsys):
+    """Loggers often stamp in Unix seconds (1.7e9): the log keeps microseconds, not %.10g's seconds."""
+    g, a, m, c, tm = make_streams(duration_s=20.0, mag_hz=10.0)
+    t0 = 1_747_710_000.0
+    paths = {}
+    for name, cols in (("gnss", g), ("attitude", a), ("mag", m)):
+        paths[name] = tmp_path / f"{name}.csv"
+        write_table(paths[name], {**cols, "time_s": cols["time_s"] + t0}, fmt="%.17g")
+    out = tmp_path / "log.csv"
+    assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 0
+    log = SurveyLog.read_csv(out)  # strictly increasing, or this would refuse it
+    np.testing.assert_allclose(log["time_s"] - t0, tm, atol=1e-6)

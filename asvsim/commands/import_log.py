@@ -15,9 +15,10 @@ from typing import Any
 
 from asvsim.commands import FORCE_HELP, number
 
-#: printf formats of the log's columns beyond the tables' default %.10g: a Unix time
-#: (``time_unix_s`` ~ 1.7e9 s) keeps its microseconds, which %.10g would round to seconds.
-LOG_FORMATS = {"time_unix_s": "%.6f"}
+#: printf formats of the log's times beyond the tables' default %.10g: a time keeps its
+#: microseconds even when it is a Unix time (~1.7e9 s: loggers often stamp streams so, and
+#: ``time_unix_s`` is one), which %.10g would round to whole seconds.
+LOG_FORMATS = {"time_s": "%.6f", "time_unix_s": "%.6f"}
 LAG_HELP = (
     "magnetometer clock lag L in s: a sample stamped t_mag was taken at t_mag - L (L > 0: the "
     "magnetometer stamps late). Default 0"
@@ -199,9 +200,11 @@ def run(args: argparse.Namespace) -> int:
         mag_fields = tuple(f.strip() for f in args.mag_fields.split(","))
         if len(mag_fields) != 3 or not all(mag_fields):
             raise StreamError(f"--mag-fields {args.mag_fields!r}: expected three field names X,Y,Z")
-    scale = (
-        100.0 if args.mag_scale_nT is None else number(args.mag_scale_nT, "--mag-scale-nT", error=StreamError)
-    )
+    from asvsim.data.ardupilot import NT_PER_MILLIGAUSS
+
+    scale = NT_PER_MILLIGAUSS
+    if args.mag_scale_nT is not None:
+        scale = number(args.mag_scale_nT, "--mag-scale-nT", error=StreamError)
     if scale == 0:
         raise StreamError("--mag-scale-nT must not be 0")
     inputs = [args.ardupilot] if args.ardupilot else [getattr(args, f) for f in streams]
