@@ -358,3 +358,125 @@ def test_boot_time_in_utc_from_gps_week_and_system_time(tmp_path, capsys):
     log = SurveyLog.read_csv(out)
     np.testing.assert_allclose(log["time_unix_s"] - log["time_s"], BOOT_UNIX_S, atol=1e-3)
     assert np.any(log["time_unix_s"] % 1.0 > 0.1)  # sub-second UTC survives the CSV
+
+
+def test_a_dataflash_survey_with_an_external_fluxgate_calibrates_like_the_synchronous_log(tmp_path, capsys):
+    """The walk-through of docs/data.md on a physically consistent survey (tests/synthetic_survey.py):
+    ATT at 25 Hz and GPS at 5 Hz from the autopilot, a fluxgate at 1 Hz logged as FLUX (nT) and
+    stamped 0.2 s late, six minutes; import --estimate-lag, then calibrate (affine): F RMSE
+    within 10 % of the log sampled synchronously."""
+    import warnings
+
+    from synthetic_survey import B_REF, make_survey, typical_distortion
+
+    from asvsim.calibration import calibrate, evaluate
+
+    rng = np.random.default_rng(7)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        sv = make_survey(
+            rng, n=15_000, dt=0.04, pattern="full", leg_s=60.0, distortion=typical_distortion(rng)
+        )
+    c = sv.log.columns
+    lag_s = 0.2
+    recs = []
+    for k in range(len(sv.log)):
+        t = c["time_s"][k]
+        us = int(round(t * 1e6))
+        att = (
+            int(round(c["roll_deg"][k] * 100)),
+            int(round(c["pitch_deg"][k] * 100)),
+            int(round(c["yaw_deg"][k] * 100)),
+        )
+        recs.append((t, df_record("ATT", us, 0, att[0], 0, att[1], 0, att[2] % 36000, 0, 0, 3)))
+        if k % 5 == 0:
+            recs.append(
+                (
+                    t,
+                    df_record(
+                        "GPS",
+                        us,
+                        0,
+                        3,
+                        0,
+                        0,
+                        10,
+                        90,
+                        int(round(c["lat_deg"][k] * 1e7)),
+                        int(round(c["lon_deg"][k] * 1e7)),
+                        100,
+                        0.8,
+                        0.0,
+                        0.0,
+                        0.0,
+                        1,
+                    ),
+                )
+            )
+        if k % 25 == 0:
+            ts = t + lag_s
+            recs.append(
+                (
+                    ts,
+                    df_record(
+                        "FLUX", int(round(ts * 1e6)), c["mag_x_nT"][k], c["mag_y_nT"][k], c["mag_z_nT"][k]
+                    ),
+                )
+            )
+    recs.sort(key=lambda r: r[0])
+    log_bin = tmp_path / "survey.bin"
+    log_bin.write_bytes(df_header() + b"".join(r for _, r in recs))
+    out = tmp_path / "log.csv"
+    argv = [
+        "import",
+        "--ardupilot",
+        str(log_bin),
+        "--mag-message",
+        "FLUX",
+        "--mag-fields",
+        "Bx,By,Bz",
+        "--mag-scale-nT",
+        "1",
+        "--currents-from",
+        "none",
+        "--estimate-lag",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 0
+    assert "estimated magnetometer lag 0.2" in capsys.readouterr().out
+    imported = SurveyLog.read_csv(out)
+    rows = np.rint(imported["time_s"] / 0.04).astype(int)  # the survey's sample of each row
+    assert np.max(np.abs(imported["time_s"] - c["time_s"][rows])) < 0.01 and len(rows) >= 358
+    metrics = {}
+    for name, log, truth_rows in (
+        ("sync", sv.log.subset(np.arange(0, len(sv.log), 25)), np.arange(0, len(sv.log), 25)),
+        ("imp", imported, rows),
+    ):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            cal = calibrate(log, "affine", reference_ned=B_REF)
+        truth = {k: np.asarray(v)[truth_rows] for k, v in sv.truth.items() if k != "time_s"}
+        metrics[name] = evaluate(cal.transform(log), truth)["F_rmse_nT"]
+    assert metrics["imp"] <= 1.10 * metrics["sync"], metrics
+
+
+def test_indexed_dataflash_decoding_equals_pymavlinks_message_loop(tmp_path, monkeypatch):
+    """The numpy decoding of whole message types gives what pymavlink's recv_match loop gives."""
+    import asvsim.data.ardupilot as ap
+
+    path = write_bin(tmp_path / "log.bin")
+    kwargs = [
+        {},
+        {"compass": 1, "currents": "bat"},
+        {"mag_message": "FLUX", "mag_fields": ("Bx", "By", "Bz")},
+    ]
+    fast = [read_autopilot_log(path, **kw) for kw in kwargs]
+    monkeypatch.setattr(ap, "_read_dataflash_indexed", ap._read_dataflash)
+    slow = [read_autopilot_log(path, **kw) for kw in kwargs]
+    for f, s in zip(fast, slow, strict=True):
+        assert f.messages == s.messages and f.boot_unix_s == pytest.approx(s.boot_unix_s, abs=1e-6)
+        for kind in s.streams:
+            assert list(f.streams[kind]) == list(s.streams[kind])
+            for col in s.streams[kind]:
+                np.testing.assert_allclose(f.streams[kind][col], s.streams[kind][col], rtol=1e-12, atol=1e-9)

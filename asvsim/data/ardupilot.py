@@ -138,7 +138,7 @@ def _finish(
     path: str, kind: str, message: str, rows: list[tuple], names: tuple[str, ...]
 ) -> tuple[dict, int]:
     """Column arrays of one stream from its rows (time first); times must not go back."""
-    if not rows:
+    if len(rows) == 0:
         raise StreamError(f"{path}: no {message} messages for the {kind} stream")
     a = np.asarray(rows, float)
     t = a[:, 0]
@@ -223,6 +223,127 @@ def _read_dataflash(
     )
     if boot_unix:
         log.boot_unix_s, log.boot_unix_source = float(np.median(boot_unix)), "GPS GWk/GMS"
+    return log
+
+
+def _decode_records(conn, name: str) -> dict[str, NDArray] | None:
+    """Every record of DataFlash message ``name`` at once, ``{column: float array}``, scaled as
+    pymavlink scales them (its FORMAT_TO_STRUCT multipliers: 1e-7 for ``L``, 0.01 for
+    ``c``/``C``/``e``/``E``), decoded by numpy from pymavlink's own index of the log (the byte
+    offsets of each message type and its FMT definition); None when the log has no such record.
+    String columns are left out."""
+    from pymavlink.DFReader import FORMAT_TO_STRUCT
+
+    mid = conn.name_to_id.get(name)
+    if mid is None or mid not in conn.formats or len(conn.offsets[mid]) == 0:
+        return None
+    fmt = conn.formats[mid]
+    fields, scales = [], {}
+    for col, ch in zip(fmt.columns, fmt.format, strict=True):
+        code, mul, _ = FORMAT_TO_STRUCT[ch]
+        fields.append((col, f"S{code[:-1]}" if code.endswith("s") else "<" + code))
+        if mul is not None:
+            scales[col] = mul
+    dtype = np.dtype(fields)
+    if dtype.itemsize != fmt.len - 3:
+        raise StreamError(
+            f"{getattr(conn, 'filename', 'log')}: message {name}: FMT length {fmt.len} "
+            "does not match its format"
+        )
+    data = np.frombuffer(conn.data_map, np.uint8)
+    offs = np.asarray(conn.offsets[mid], np.int64)
+    offs = offs[offs + fmt.len <= len(data)]  # a record cut short at the end of the log
+    body = np.ascontiguousarray(data[(offs + 3)[:, None] + np.arange(fmt.len - 3)])
+    del data  # the mmap is closed after reading: no view of it may outlive this function
+    rec = body.reshape(-1).view(dtype)
+    return {c: rec[c].astype(float) * scales.get(c, 1.0) for c, code in fields if not code.startswith("S")}
+
+
+def _column(r: dict, names: tuple[str, ...], default: float, n: int) -> NDArray:
+    for c in names:
+        if c in r:
+            return r[c]
+    return np.full(n, float(default))
+
+
+def _read_dataflash_indexed(
+    path: str,
+    conn,
+    compass: int,
+    gps: int,
+    mag_message: str | None,
+    mag_fields,
+    mag_scale_nT: float,
+    currents: str,
+    ports: tuple[int, int],
+) -> AutopilotLog:
+    """:func:`_read_dataflash` on a binary log, every message type decoded at once."""
+
+    def time_of(r):
+        return r["TimeUS"] * 1e-6 if "TimeUS" in r else r["TimeMS"] * 1e-3
+
+    quality = np.array([FIX_TYPE_TO_QUALITY.get(k, 0) for k in range(256)], float)
+    gnss, boot_unix = [], []
+    for name, default in (("GPS", 0), ("GPS2", 1)):
+        r = _decode_records(conn, name)
+        if r is None:
+            continue
+        t = time_of(r)
+        sel = _column(r, ("I", "Instance"), default, len(t)) == gps
+        status = np.clip(_column(r, ("Status",), GPS_FIX_3D, len(t)), 0, 255).astype(int)[sel]
+        alt = _column(r, ("Alt",), np.nan, len(t))[sel]
+        gnss.append(np.column_stack([t[sel], r["Lat"][sel], r["Lng"][sel], alt, quality[status]]))
+        if "GWk" in r and "GMS" in r:
+            week, tow = r["GWk"][sel], r["GMS"][sel] * 1e-3
+            good = (status >= GPS_FIX_3D) & (week > 0)
+            boot_unix.append((GPS_EPOCH_UNIX_S + week * GPS_WEEK_S + tow - GPS_MINUS_UTC_S - t[sel])[good])
+    gnss = np.vstack(gnss) if gnss else []
+    r = _decode_records(conn, "ATT")
+    att = [] if r is None else np.column_stack([time_of(r), r["Roll"], r["Pitch"], r["Yaw"]])
+    if mag_message is None:
+        mag_fields, mag_scale_nT = ("MagX", "MagY", "MagZ"), NT_PER_MILLIGAUSS
+        sources = [("MAG", True)] + ([(f"MAG{compass + 1}", False)] if compass > 0 else [])
+    else:
+        sources = [(mag_message, False)]
+    mag = []
+    for name, by_instance in sources:
+        r = _decode_records(conn, name)
+        if r is None:
+            continue
+        missing = [f for f in mag_fields if f not in r]
+        if missing:
+            raise StreamError(
+                f"{path}: message {name} has no field(s) {','.join(missing)}; it has {','.join(r)}"
+            )
+        t = time_of(r)
+        sel = _column(r, ("I", "Instance"), 0, len(t)) == compass if by_instance else np.ones(len(t), bool)
+        mag.append(np.column_stack([t[sel], *(r[f][sel] * mag_scale_nT for f in mag_fields)]))
+    mag = np.vstack(mag) if mag else []
+    cur: dict[str, dict[int, list]] = {"esc": {}, "bat": {}}
+    for name, group, default in (("ESC", "esc", 0), ("BAT", "bat", 0), ("BAT2", "bat", 1)):
+        r = _decode_records(conn, name)
+        if r is None:
+            continue
+        t = time_of(r)
+        inst = _column(r, ("Instance", "Inst", "I"), default, len(t)).astype(int)
+        for k in np.unique(inst):
+            cur[group][int(k)] = np.column_stack([t[inst == k], r["Curr"][inst == k]])
+    mag_label = f"{mag_message} {','.join(mag_fields)}" if mag_message else f"MAG I={compass}"
+    log = _assemble(
+        path,
+        gnss,
+        att,
+        mag,
+        cur,
+        currents,
+        ports,
+        {"gnss": f"GPS I={gps}", "attitude": "ATT", "mag": mag_label},
+        {"esc": "ESC", "bat": "BAT"},
+        attitude_deg=True,
+    )
+    boot = np.concatenate(boot_unix) if boot_unix else np.zeros(0)
+    if len(boot):
+        log.boot_unix_s, log.boot_unix_source = float(np.median(boot)), "GPS GWk/GMS"
     return log
 
 
@@ -471,7 +592,12 @@ def read_autopilot_log(
                 currents,
                 tuple(current_instances),
             )
-        return _read_dataflash(
+        read = (
+            _read_dataflash_indexed
+            if hasattr(conn, "offsets") and hasattr(conn, "data_map")
+            else _read_dataflash
+        )
+        return read(
             str(p),
             conn,
             compass,
