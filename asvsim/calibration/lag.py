@@ -64,6 +64,9 @@ LAG_SMOOTH_S = 0.1
 #: Relative singular-value cut of the 9x9 (11x11) normal equations: columns that vary less
 #: than 1e-6 of the strongest (1e-12 in the Gram matrix) carry no information on the lag.
 GRAM_RCOND = 1e-12
+#: The scan is flat (no rotation to see the lag by) when its residual sums of squares differ by
+#: less than this fraction: rounding level for the same fit repeated, far below any motion.
+FLAT_SSE_REL = 1e-9
 #: Fewest samples that must be usable at every lag of the scan: 10 unknowns per axis (nine
 #: entries of W and c) plus two per current column, and enough to average the noise.
 MIN_LAG_SAMPLES = 50
@@ -221,7 +224,7 @@ def estimate_mag_lag(
         )
     sse = np.array([prob.sse(float(lag)) for lag in lags])
     k = int(np.argmin(sse))
-    if sse.max() - sse.min() <= 1e-9 * sse.max():
+    if sse.max() - sse.min() <= FLAT_SSE_REL * sse.max():
         raise CalibrationError(
             "lag estimate: the fit does not change with the lag (the attitude barely moves)"
         )
