@@ -415,3 +415,15 @@ def test_streams_stamped_in_unix_time_keep_their_sub_second_times(tmp_path, caps
     assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 0
     log = SurveyLog.read_csv(out)  # strictly increasing, or this would refuse it
     np.testing.assert_allclose(log["time_s"] - t0, tm, atol=1e-6)
+
+
+def test_unwritable_out_is_refused_before_reading(tmp_path, capsys, monkeypatch):
+    """As root a read-only folder is writable, so the permission test stands in os.access."""
+    import asvsim.commands.import_log as cmd
+
+    paths, _ = write_streams(tmp_path, duration_s=10.0)
+    monkeypatch.setattr(cmd.os, "access", lambda *a, **k: False)
+    out = tmp_path / "new" / "log.csv"
+    assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "permission denied" in err[0] and not out.parent.exists()
