@@ -64,6 +64,10 @@ LAG_SMOOTH_S = 0.1
 #: Relative singular-value cut of the 9x9 (11x11) normal equations: columns that vary less
 #: than 1e-6 of the strongest (1e-12 in the Gram matrix) carry no information on the lag.
 GRAM_RCOND = 1e-12
+#: Most magnetometer samples the coarse scan fits (every k-th beyond it; the Brent refinement
+#: uses all): the residual's V about the true lag is hundreds of nT deep against tens of nT
+#: of noise, which a few thousand samples already resolve (an hour at 10 Hz: every sixth).
+SCAN_MAX_SAMPLES = 6000
 #: The scan is flat (no rotation to see the lag by) when its residual sums of squares differ by
 #: less than this fraction: rounding level for the same fit repeated, far below any motion.
 FLAT_SSE_REL = 1e-9
@@ -83,7 +87,8 @@ class LagEstimate:
     residual_nT : float
         RMS residual of the linear fit at ``lag_s``, nT (per component).
     lags_s, residuals_nT : ndarray
-        The coarse scan: candidate lags (s) and their RMS residuals (nT).
+        The coarse scan: candidate lags (s) and their RMS residuals (nT; over at most
+        :data:`SCAN_MAX_SAMPLES` evenly spaced samples).
     n_samples : int
         Magnetometer samples used.
     """
@@ -136,11 +141,17 @@ class _LagProblem:
         R = euler_to_dcm(rad(att["roll_deg"]), rad(att["pitch_deg"]), rad(att["yaw_deg"])).reshape(-1, 9)
         width = int(round(LAG_SMOOTH_S / float(np.median(np.diff(t_att))))) | 1  # odd: centred
         self.R = uniform_filter1d(R, size=width, axis=0, mode="nearest") if width > 1 else R
-        self.t_mag = t_mag[usable]
-        m = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
+        self.t_all = t_mag[usable]
+        self.m_all = np.column_stack([mag[c][usable] for c in ("mag_x_nT", "mag_y_nT", "mag_z_nT")])
+        self.currents = currents
+        self.use(1)
+
+    def use(self, stride: int) -> None:
+        """Fit every ``stride``-th usable sample (1: all of them)."""
+        self.t_mag = self.t_all[::stride]
+        m = self.m_all[::stride]
         self.m = m - m.mean(axis=0)
         self.mm = float(np.sum(self.m * self.m))
-        self.currents = currents
 
     def design(self, lag: float) -> NDArray:
         """Centred regressors at ``lag``: vec(R) (9) and the currents (the constant is the centring)."""
@@ -222,6 +233,9 @@ def estimate_mag_lag(
             f"lag estimate: {n} magnetometer samples lie within the attitude stream at every lag in "
             f"+-{max_lag_s:g} s; need at least {MIN_LAG_SAMPLES}"
         )
+    stride = max(1, int(np.ceil(n / SCAN_MAX_SAMPLES)))
+    prob.use(stride)  # the coarse scan on a subsample; the refinement on every sample
+    n_scan = len(prob.t_mag)
     sse = np.array([prob.sse(float(lag)) for lag in lags])
     k = int(np.argmin(sse))
     if sse.max() - sse.min() <= FLAT_SSE_REL * sse.max():
@@ -233,10 +247,11 @@ def estimate_mag_lag(
             f"lag estimate: the best lag is at the edge of the scan ({lags[k]:g} s); widen the scan "
             f"(max lag {max_lag_s:g} s) or check the clocks"
         )
+    prob.use(1)
     res = minimize_scalar(
         prob.sse, bounds=(lags[k - 1], lags[k + 1]), method="bounded", options={"xatol": LAG_XTOL_S}
     )
-    rms = np.sqrt(sse / (3 * n))
+    rms = np.sqrt(sse / (3 * n_scan))
     return LagEstimate(float(res.x), float(np.sqrt(res.fun / (3 * n))), lags, rms, n)
 
 
