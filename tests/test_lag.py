@@ -219,3 +219,15 @@ def test_contract_on_a_simulated_survey_through_the_commands(tmp_path, capsys):
     got = json.loads((tmp_path / "cal_imp" / "metrics.json").read_text())["F_rmse_nT"]
     assert got <= 1.10 * sync, (got, sync)
     print(f"F RMSE synchronous {sync:.3f} nT, imported with estimated lag {got:.3f} nT")
+
+
+def test_a_fast_magnetometer_is_scanned_on_a_subsample_and_refined_on_all(survey):
+    """20 Hz for ten minutes is 12 000 samples: the coarse scan fits every second one."""
+    from asvsim.calibration.lag import SCAN_MAX_SAMPLES
+
+    c = survey.log.columns
+    im = np.arange(0, len(survey.log), 5)
+    att = {k: c[k] for k in ("time_s", "roll_deg", "pitch_deg", "yaw_deg")}
+    mag = {"time_s": c["time_s"][im] + 0.3, **{k: c[k][im] for k in ("mag_x_nT", "mag_y_nT", "mag_z_nT")}}
+    est = estimate_mag_lag(att, mag)
+    assert est.n_samples > SCAN_MAX_SAMPLES and abs(est.lag_s - 0.3) < LAG_TOL_S, est.lag_s
