@@ -127,3 +127,10 @@ class ExportError(AsvsimError):
 
 class MissionFileWarning(AsvsimWarning):
     """A mission file's items were skipped or simplified (camera commands, later speed changes)."""
+
+
+# -- stream and autopilot-log import (#14) --------------------------------------------------------
+class StreamError(LogFormatError):
+    """A sensor stream or an autopilot log cannot be imported: a bad or missing column, times
+    that do not increase, no time overlap between the streams, a message the log lacks, or
+    the optional reader (pymavlink) not installed."""

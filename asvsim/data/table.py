@@ -109,6 +109,9 @@ def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[
     """
     path = Path(path)
     text = read_text(path, "CSV file")
+    fast = _read_plain_numeric(path, text, required)
+    if fast is not None:
+        return fast
     reader = csv.reader(io.StringIO(text, newline=""))
     try:
         header = [h.strip() for h in next(reader)]
@@ -155,48 +158,111 @@ def read_table(path: str | os.PathLike, required: tuple[str, ...] = ()) -> dict[
                 else f"infinite value ({raw[j].strip()})"
             )  # fmt: skip
             raise LogFormatError(f"{path}: column {name}, row {j + 2}: {what}")
-        bounds = column_range(name)
-        if bounds is not None:
-            lo, hi = bounds
-            bad = np.isinf(vals) | (np.isfinite(vals) & ((vals < lo) | (vals > hi)))
-            if bad.any():
-                j = int(np.flatnonzero(bad)[0])
-                raise LogFormatError(
-                    f"{path}: column {name}, row {j + 2}: {_num(vals[j])} is outside [{_num(lo)}, {_num(hi)}]"
-                )
-        if name in TIME_COLUMNS and np.all(np.isfinite(vals)) and len(vals) > 1:
-            step = np.diff(vals)
-            if np.any(step <= 0):
-                j = int(np.flatnonzero(step <= 0)[0]) + 1
-                raise LogFormatError(
-                    f"{path}: column {name}, row {j + 2}: {_num(vals[j])} does not follow "
-                    f"{_num(vals[j - 1])} of the row before; times must increase strictly "
-                    "(sort the file, and remove duplicate rows)"
-                )
+        _check_values(path, name, vals)
         out[name] = vals
     return out
 
 
-def write_table(path: str | os.PathLike, columns: Mapping[str, ArrayLike], fmt: str = "%.10g") -> None:
+def _check_values(path: Path, name: str, vals: NDArray) -> None:
+    """The range and time-order checks of :func:`read_table` on one parsed column."""
+    bounds = column_range(name)
+    if bounds is not None:
+        lo, hi = bounds
+        bad = np.isinf(vals) | (np.isfinite(vals) & ((vals < lo) | (vals > hi)))
+        if bad.any():
+            j = int(np.flatnonzero(bad)[0])
+            raise LogFormatError(
+                f"{path}: column {name}, row {j + 2}: {_num(vals[j])} is outside [{_num(lo)}, {_num(hi)}]"
+            )
+    if name in TIME_COLUMNS and np.all(np.isfinite(vals)) and len(vals) > 1:
+        step = np.diff(vals)
+        if np.any(step <= 0):
+            j = int(np.flatnonzero(step <= 0)[0]) + 1
+            raise LogFormatError(
+                f"{path}: column {name}, row {j + 2}: {_num(vals[j])} does not follow "
+                f"{_num(vals[j - 1])} of the row before; times must increase strictly "
+                "(sort the file, and remove duplicate rows)"
+            )
+
+
+def _parse_numeric(body: str, header: list[str]) -> NDArray:
+    """The rows of ``body`` as a float array by a C parser: pandas' (installed with xarray),
+    else numpy's ``loadtxt``. Empty cells, text, ragged rows raise ValueError or warn."""
+    try:
+        import pandas as pd
+    except ImportError:  # pragma: no cover - pandas comes with xarray
+        return np.loadtxt(io.StringIO(body), delimiter=",", comments=None, ndmin=2, dtype=float)
+    df = pd.read_csv(
+        io.StringIO(body),
+        header=None,
+        names=header,
+        index_col=False,
+        dtype=float,
+        na_filter=False,
+        engine="c",
+    )
+    return df.to_numpy(dtype=float)
+
+
+def _read_plain_numeric(path: Path, text: str, required: tuple[str, ...]) -> dict[str, NDArray] | None:
+    """The columns of a CSV whose every cell is a plain number, parsed by a C reader
+    (:func:`_parse_numeric`; a 360 000-row attitude stream in 0.2 s instead of the row loop's 3 s),
+    or None when the file is anything else: a quoted or non-numeric cell, an empty cell,
+    a ragged row, a header problem or a value the checks refuse. :func:`read_table` then
+    reads it with its row loop, which names the problem (or accepts it) exactly as before."""
+    import warnings
+
+    first, _, body = text.partition("\n")
+    header = [h.strip() for h in first.split(",")]
+    if '"' in first or len(set(header)) != len(header) or any(c not in header for c in required):
+        return None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # a parser warning (extra fields, no rows) refuses the file
+            a = _parse_numeric(body, header)
+    except (ValueError, Warning):
+        return None
+    if a.shape[0] == 0 or a.shape[1] != len(header):
+        return None
+    out = {name: np.ascontiguousarray(a[:, k]) for k, name in enumerate(header)}
+    if any(not np.all(np.isfinite(out[c])) for c in required):
+        return None  # the row loop names the cell and what it holds
+    try:
+        for name, vals in out.items():
+            _check_values(path, name, vals)
+    except LogFormatError:
+        return None
+    return out
+
+
+def write_table(
+    path: str | os.PathLike,
+    columns: Mapping[str, ArrayLike],
+    fmt: str = "%.10g",
+    formats: Mapping[str, str] | None = None,
+) -> None:
     """Write ``{column: array}`` as a CSV with a header row, atomically.
 
-    Values are written with ``fmt`` (a printf format); integer-valued columns whose dtype
-    is an integer are written as integers. The output is byte-identical for equal inputs.
+    Values are written with ``fmt`` (a printf format), or with ``formats[name]`` for the
+    columns it names (e.g. ``{"time_unix_s": "%.6f"}``: a Unix time keeps its microseconds,
+    which %.10g would round to seconds); integer-valued columns whose dtype is an integer are
+    written as integers. The output is byte-identical for equal inputs.
     """
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
     n = {len(a) for a in arrays}
     if len(n) > 1:
         raise ValueError(f"columns have different lengths: {sorted(n)}")
-    fmts = ["%d" if np.issubdtype(a.dtype, np.integer) else fmt for a in arrays]
-    table = np.empty((len(arrays[0]) if arrays else 0, len(arrays)), dtype=object)
-    for k, a in enumerate(arrays):
-        table[:, k] = a
+    per = dict(formats or {})
+    fmts = [
+        per.get(name, "%d" if np.issubdtype(a.dtype, np.integer) else fmt)
+        for name, a in zip(names, arrays, strict=True)
+    ]
     line = ",".join(fmts) + "\n"
+    rows = zip(*(a.tolist() for a in arrays), strict=True)  # Python scalars: as numpy ones, faster
     with atomic_open(path, "w", newline="") as f:
         f.write(",".join(names) + "\n")
-        for row in table:
-            f.write(line % tuple(row))
+        f.writelines(map(line.__mod__, rows))
 
 
 class Table:
