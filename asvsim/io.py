@@ -279,3 +279,35 @@ def _swap_into_place(new: Path, target: Path) -> None:
             os.rename(old, target)
         raise
     shutil.rmtree(old, ignore_errors=True)
+
+
+def check_output_file(target: str, force: bool = False, inputs: tuple = (), option: str = "--out") -> Path:
+    """Refuse an output file that cannot be written, before any work.
+
+    The rules: a non-empty path; not a folder; not under a file; the nearest existing folder
+    above it writable; not one of ``inputs``; an existing file replaced only with ``force``.
+
+    Raises
+    ------
+    OutputError
+        One line naming the option, the path and what is wrong.
+    """
+    raw = str(target)
+    if not raw.strip():
+        raise OutputError(f"{option}: empty path")
+    t = Path(os.path.abspath(target))
+    if t.is_dir():
+        raise OutputError(f"{option} {raw}: is a folder; give a file name")
+    ancestor = t.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise OutputError(f"{option} {raw}: {ancestor} is a file, not a folder")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {raw}: cannot write in {ancestor} (permission denied)")
+    for item in inputs:
+        if Path(os.path.abspath(item)) == t:
+            raise OutputError(f"{option} {raw}: is the input {item}; choose another file")
+    if t.exists() and not force:
+        raise OutputError(f"{option} {raw}: exists; use --force to replace it")
+    return t

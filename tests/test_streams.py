@@ -419,10 +419,10 @@ def test_streams_stamped_in_unix_time_keep_their_sub_second_times(tmp_path, caps
 
 def test_unwritable_out_is_refused_before_reading(tmp_path, capsys, monkeypatch):
     """As root a read-only folder is writable, so the permission test stands in os.access."""
-    import asvsim.commands.import_log as cmd
+    import asvsim.io
 
     paths, _ = write_streams(tmp_path, duration_s=10.0)
-    monkeypatch.setattr(cmd.os, "access", lambda *a, **k: False)
+    monkeypatch.setattr(asvsim.io.os, "access", lambda *a, **k: False)
     out = tmp_path / "new" / "log.csv"
     assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()

@@ -15,7 +15,6 @@ Inputs and the output are checked before anything is written (see docs/exports.m
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from asvsim.commands import FORCE_HELP, OUT_HELP
@@ -52,40 +51,6 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--force", action="store_true", help=f"{FORCE_HELP}; with --xyz: replace an existing FILE")
     return p
-
-
-def check_output_file(target: str, force: bool = False, inputs: tuple = (), option: str = "--out") -> Path:
-    """Refuse an output file that cannot be written, before any work.
-
-    The rules: a non-empty path; not a folder; not under a file; the nearest existing folder
-    above it writable; not one of ``inputs``; an existing file replaced only with ``force``.
-
-    Raises
-    ------
-    OutputError
-        One line naming the option, the path and what is wrong.
-    """
-    from asvsim.errors import OutputError
-
-    raw = str(target)
-    if not raw.strip():
-        raise OutputError(f"{option}: empty path")
-    t = Path(os.path.abspath(target))
-    if t.is_dir():
-        raise OutputError(f"{option} {raw}: is a folder; give a file name")
-    ancestor = t.parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise OutputError(f"{option} {raw}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise OutputError(f"{option} {raw}: cannot write in {ancestor} (permission denied)")
-    for item in inputs:
-        if Path(os.path.abspath(item)) == t:
-            raise OutputError(f"{option} {raw}: is the input {item}; choose another file")
-    if t.exists() and not force:
-        raise OutputError(f"{option} {raw}: exists; use --force to replace it")
-    return t
 
 
 def run(args: argparse.Namespace) -> int:
@@ -154,6 +119,8 @@ def _xyz(args: argparse.Namespace) -> int:
     if Path(args.input).is_dir():
         raise ExportError(f"{args.input}: is a folder; --xyz reads a calibrated CSV file")
     cols = read_table(args.input)
+    from asvsim.io import check_output_file
+
     out = check_output_file(args.xyz, args.force, (args.input,), option="--xyz")
     try:
         data = write_xyz(out, cols, str(args.input), __version__)  # checks the columns, then writes

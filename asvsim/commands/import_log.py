@@ -9,8 +9,6 @@ failure leaves the old file or nothing. See docs/data.md ("Stream import", "Auto
 from __future__ import annotations
 
 import argparse
-import os
-from pathlib import Path
 from typing import Any
 
 from asvsim.commands import FORCE_HELP, number
@@ -105,32 +103,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _check_out_file(out: str, force: bool, inputs: list[str]) -> Path:
-    """Refuse an --out that cannot be written, before any work."""
-    from asvsim.errors import OutputError
-
-    if not out.strip():
-        raise OutputError("--out: empty path")
-    t = Path(os.path.abspath(out))
-    if t.is_dir():
-        raise OutputError(
-            f"--out {out}: is a folder; give the CSV file to write, e.g. {Path(out) / 'log.csv'}"
-        )
-    for item in inputs:
-        if os.path.abspath(item) == str(t):
-            raise OutputError(f"--out {out}: is the input {item}; choose another file")
-    ancestor = t.parent
-    while not ancestor.exists():
-        ancestor = ancestor.parent
-    if not ancestor.is_dir():
-        raise OutputError(f"--out {out}: {ancestor} is a file, not a folder")
-    if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise OutputError(f"--out {out}: cannot write in {ancestor} (permission denied)")
-    if t.exists() and not force:
-        raise OutputError(f"--out {out}: exists; use --force to replace it, or another --out")
-    return t
-
-
 def _options(args: argparse.Namespace) -> dict:
     """Every numeric option parsed and range-checked (StreamError naming the option)."""
     from asvsim.data.streams import DEFAULT_MAX_GAP_S
@@ -208,7 +180,9 @@ def run(args: argparse.Namespace) -> int:
     if scale == 0:
         raise StreamError("--mag-scale-nT must not be 0")
     inputs = [args.ardupilot] if args.ardupilot else [getattr(args, f) for f in streams]
-    out = _check_out_file(args.out, args.force, inputs)
+    from asvsim.io import check_output_file
+
+    out = check_output_file(args.out, args.force, tuple(inputs))
 
     from asvsim.calibration.lag import import_streams
     from asvsim.data import write_table

@@ -58,9 +58,9 @@ def run(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     from asvsim.commands import check_scenario_file
-    from asvsim.commands.export import check_output_file
     from asvsim.errors import MissionFileError
     from asvsim.guidance.qgc import WRITERS
+    from asvsim.io import check_output_file
     from asvsim.mission.plans import scenario_mission
     from asvsim.mission.scenario import Scenario
     from asvsim.vessel.params import KNOT_MPS
