@@ -21,6 +21,7 @@ Names (each imported on first use, so ``import asvsim`` stays light):
 ``Truth``                 the truth of a simulated survey
 ``reference_field``       the core field (WMM/IGRF) at a place and date, NED nT
 ``calibrate``             fit a magnetometer calibration -> fitted calibrator
+``correct_diurnal``       remove a base station's diurnal variation from a (calibrated) log
 ``grid``                  grid calibrated logs into F/D/I maps -> ``xarray.Dataset``
 ``read_grid``             open a map or truth grid (netCDF)
 ``plots``                 figures: functions taking ``ax=None`` and returning it
@@ -46,6 +47,7 @@ _EXPORTS = {
     "read_grid": ("asvsim.data", "read_grid"),
     "reference_field": ("asvsim.field.reference", "reference_field"),
     "calibrate": ("asvsim.calibration.workflow", "calibrate"),
+    "correct_diurnal": ("asvsim.processing.diurnal", "correct_diurnal"),
     "grid": ("asvsim.mapping.workflow", "grid"),
     "plots": ("asvsim.plots", None),
     "errors": ("asvsim.errors", None),

@@ -112,3 +112,9 @@ def caller_stacklevel() -> int:
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     return level
+
+
+# -- diurnal correction (issue #15, items 2-3) ------------------------------------------------------
+class BaseStationError(AsvsimError):
+    """A base-station record cannot correct a survey: it does not cover the survey's times,
+    its times are not on a clock the survey's can be matched to, or it holds no usable data."""

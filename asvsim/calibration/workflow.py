@@ -4,6 +4,12 @@
 The reference field is either given (``reference_ned``: NED components in nT, e.g. a
 simulated run's ``truth.reference_ned_nT``) or computed from a core-field model (WMM/IGRF,
 :func:`asvsim.field.reference_field`) at the log's mean position and the survey date.
+
+With a base station (``base_station``: IAGA-2002 or asvsim's base_station.csv) the diurnal
+variation is removed twice over (docs/diurnal.md): from the raw readings before the fit, to
+first order (``m - R_nb^T dB(t)``), so the time-varying field does not bias the fitted
+distortion; and exactly from the calibrated NED vector after it (:func:`apply_calibration`).
+Every calibrated log then carries the anomaly ``anomaly_nT = F_nT - F_core`` beside F.
 """
 
 from __future__ import annotations
@@ -90,6 +96,11 @@ def calibrate(
     reference_ned: ArrayLike | None = None,
     date: _dt.date | str | None = None,
     model: str = DEFAULT_MODEL,
+    *,
+    base_station: Any = None,
+    start_utc: str | float | None = None,
+    base_level_nT: float | ArrayLike | None = None,
+    correct_before_fit: bool = True,
     **params: Any,
 ) -> Calibrator:
     """Fit a magnetometer calibration to a survey log.
@@ -110,6 +121,17 @@ def calibrate(
         Reference model: ``"auto"`` (default; the WMM release valid at ``date``, IGRF14
         outside every WMM) or one of :data:`asvsim.field.MODELS`. The model used is
         recorded in ``reference_info_["source"]``.
+    base_station : path or BaseStation, optional
+        A base-station record (:func:`asvsim.processing.diurnal.read_base_station`); its
+        variation at the log's times is kept in ``diurnal_`` and removed by
+        :func:`apply_calibration`.
+    start_utc : str or float, optional
+        The instant (ISO 8601, UTC) the log's ``time_s`` counts from, when it has no
+        ``time_utc`` column: matches a UTC base record and dates the core model.
+    base_level_nT : float or array_like (3,), optional
+        Quiet-time level of the base (default its mean over the survey window).
+    correct_before_fit : bool
+        Remove the variation from the raw readings before the fit (default True).
     **params
         Constructor parameters of the method (e.g. ``use_currents=False``).
 
@@ -130,15 +152,82 @@ def calibrate(
 
     if method not in METHODS:
         raise CalibrationError(f"unknown calibration method {method!r}; allowed: {', '.join(METHODS)}")
+    from asvsim.processing.anomaly import survey_epoch
+    from asvsim.processing.diurnal import correct_diurnal, diurnal_variation
+
     estimator = METHODS[method](**params)
     log = as_log(log)
+    epoch, _ = survey_epoch(log, date, start_utc)
     if reference_ned is not None:
         ref, info = as_reference(reference_ned), {"source": "reference_ned"}
     else:
-        ref, info = model_reference(log, date, model)
-    estimator.fit(log, ref)
+        ref, info = model_reference(log, epoch, model)
+    diurnal = None
+    fit_log = log
+    if base_station is not None:
+        diurnal = diurnal_variation(log, base_station, start_utc, base_level_nT)
+        if correct_before_fit:
+            fit_log = correct_diurnal(log, diurnal)
+    estimator.fit(fit_log, ref)
     estimator.reference_info_ = {**info, "ned_nT": ref.tolist(), "F_nT": float(np.linalg.norm(ref))}
+    estimator.diurnal_ = diurnal
+    estimator.survey_time_ = {"date": date, "model": model, "start_utc": start_utc}
+    if diurnal is not None:
+        estimator.diurnal_info_ = {
+            **diurnal.info,
+            "applied": ("raw readings before the fit (first order) and " if correct_before_fit else "")
+            + "calibrated NED vector after it",
+        }
     return estimator
+
+
+def apply_calibration(calibrator: Calibrator, log: SurveyLog) -> tuple[Any, dict[str, Any]]:
+    """``calibrator.transform(log)``, the diurnal correction of :func:`calibrate`'s base station
+    (when it had one) and the anomaly: the calibrated log ``asvsim calibrate`` writes.
+
+    Returns
+    -------
+    (CalibratedLog, dict)
+        The log (with ``diurnal_nT`` ... when corrected, ``F_core_nT`` and ``anomaly_nT``) and
+        the record for calibration.json: ``diurnal`` (or None) and ``anomaly``.
+    """
+    from asvsim.errors import BaseStationError
+    from asvsim.processing.anomaly import add_anomaly
+    from asvsim.processing.diurnal import correct_diurnal
+
+    out = calibrator.transform(log)
+    diurnal = getattr(calibrator, "diurnal_", None)
+    if diurnal is not None:
+        if len(diurnal.dF_nT) != len(log):
+            raise BaseStationError(
+                f"{log.source}: the base-station correction was computed for another log "
+                f"({len(diurnal.dF_nT)} rows); call asvsim.correct_diurnal on this one"
+            )
+        out = correct_diurnal(out, diurnal)
+    when = getattr(calibrator, "survey_time_", {})
+    out, anomaly = add_anomaly(
+        out, when.get("date"), when.get("model", DEFAULT_MODEL), when.get("start_utc"),
+        reference_ned=calibrator.reference_ned_,
+    )  # fmt: skip
+    return out, {"diurnal": getattr(calibrator, "diurnal_info_", None), "anomaly": anomaly}
+
+
+def static_truth(truth: Any) -> Any:
+    """The truth with the simulated diurnal variation removed (core + anomaly only), rebuilt
+    from truth.json's ``world.config.diurnal``; the truth itself when it records none."""
+    from asvsim.field import Diurnal
+    from asvsim.frames import field_elements
+
+    cfg = ((truth.params or {}).get("world") or {}).get("config") or {}
+    if not cfg.get("diurnal"):
+        return truth
+    dB = Diurnal.from_config(cfg["diurnal"], "truth.json world.config.diurnal").field_ned(truth["time_s"])
+    b = truth.field_ned_nT - dB.reshape(-1, 3)
+    el = field_elements(b)
+    return truth.with_columns(
+        {"mag_n_nT": b[:, 0], "mag_e_nT": b[:, 1], "mag_d_nT": b[:, 2], "F_nT": el["F"],
+         "D_deg": np.rad2deg(el["D"]), "I_deg": np.rad2deg(el["I"])}
+    )  # fmt: skip
 
 
 def calibration_report(calibrator: Calibrator, log_name: str | os.PathLike | None = None) -> dict[str, Any]:
@@ -163,10 +252,10 @@ def write_calibration(
     log_name: str | os.PathLike | None = None,
     figures: bool = True,
 ) -> list:
-    """Apply a fitted calibrator and write what ``asvsim calibrate`` writes into ``out_dir``:
-    calibrated.csv, calibration.json, metrics.json (with a ``truth``: a
-    :class:`~asvsim.data.Truth`) and figures/*.png. Everything is computed before the first
-    file is written, and each file is written atomically.
+    """Apply a fitted calibrator (:func:`apply_calibration`: diurnal correction, anomaly) and
+    write what ``asvsim calibrate`` writes into ``out_dir``: calibrated.csv, calibration.json,
+    metrics.json (with a ``truth``: a :class:`~asvsim.data.Truth`) and figures/*.png.
+    Everything is computed before the first file is written, and each file is written atomically.
 
     Returns
     -------
@@ -179,13 +268,21 @@ def write_calibration(
     from asvsim.figure import save_figure
     from asvsim.io import write_json
 
-    out = calibrator.transform(log)
+    out, processing = apply_calibration(calibrator, log)
     report = calibration_report(calibrator, log.source if log_name is None else log_name)
+    report.update(processing)
     metrics = None
     if truth is not None:
         if len(truth) != len(log):
             raise CalibrationError(f"{truth.source}: {len(truth)} rows, the log has {len(log)}")
-        metrics = evaluate(out, truth.columns, truth.params.get("magnetometer") if truth.params else None)
+        # a corrected log is compared with the static truth (the true variation removed)
+        ref_truth = static_truth(truth) if processing["diurnal"] is not None else truth
+        metrics = evaluate(out, ref_truth.columns, truth.params.get("magnetometer") if truth.params else None)
+        metrics["truth_compared"] = (
+            "static field (core + anomaly; the simulated diurnal removed)"
+            if ref_truth is not truth
+            else "field at the sensor (truth.csv)"
+        )
     figs = {}
     if figures:
         from asvsim.calibration.figures import build_figures

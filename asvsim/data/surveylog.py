@@ -3,13 +3,18 @@
 A survey log has one row per magnetometer sample. Required columns: time_s, lat_deg,
 lon_deg, roll_deg, pitch_deg, yaw_deg (ZYX Euler angles of the body frame FRD in NED, yaw from
 true north), mag_x_nT, mag_y_nT, mag_z_nT (the raw reading in the sensor's own axes). Optional:
-current_port_A, current_stbd_A, thrust_port_N, thrust_stbd_N, depth_m. Unknown extra columns
-are kept in order and passed through every stage. The same class serves a simulated run and a
-real boat's log.
+current_port_A, current_stbd_A, thrust_port_N, thrust_stbd_N, depth_m, and the absolute time
+``time_utc`` (ISO 8601, UTC: ``2018-05-25T02:00:00.250Z``, the Z optional; held in memory as
+POSIX seconds, written back as ISO 8601), which lets other instruments' records (a base
+station) be matched to the samples. Unknown extra columns are kept in order and passed through
+every stage. The same class serves a simulated run and a real boat's log.
 """
 
 from __future__ import annotations
 
+import csv
+import datetime as _dt
+import io
 import json
 import os
 from collections.abc import Mapping
@@ -19,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.data.table import Table, read_table
+from asvsim.data.table import Table, read_table, read_text, write_table
 from asvsim.errors import LogFormatError
 from asvsim.frames import euler_to_dcm
 
@@ -53,6 +58,73 @@ CALIBRATED_COLUMNS = (
 #: Columns of truth.csv (the true field at the sensor).
 TRUTH_COLUMNS = ("time_s", "mag_n_nT", "mag_e_nT", "mag_d_nT", "F_nT", "D_deg", "I_deg")
 CURRENT_COLUMNS = ("current_port_A", "current_stbd_A")
+#: The optional absolute-time column: ISO 8601 UTC in files, POSIX seconds (float) in memory.
+TIME_UTC_COLUMN = "time_utc"
+#: Decimals of the seconds written in ``time_utc`` (milliseconds: a 100 Hz log's interval is 10 ms).
+UTC_DECIMALS = 3
+_EPOCH = _dt.datetime(1970, 1, 1, tzinfo=_dt.UTC)
+
+
+def parse_utc(text: str, what: str = "time", error: type = LogFormatError) -> float:
+    """POSIX seconds (UTC) of an ISO 8601 date-time.
+
+    ``2018-05-25T02:00:00``, ``2018-05-25T02:00:00.250Z``, ``2018-05-25 02:00:00+09:00`` (an
+    offset is converted to UTC; no offset or ``Z`` means UTC) and a bare date (midnight UTC).
+
+    Raises
+    ------
+    error (LogFormatError by default)
+        One line naming ``what`` and the text, for anything else.
+    """
+    t = str(text).strip()
+    try:
+        if not t or not t[0].isdigit():
+            raise ValueError(t)
+        d = _dt.datetime.fromisoformat(t[:-1] + "+00:00" if t[-1:] in "Zz" and t else t)
+    except ValueError:
+        raise error(
+            f"{what}: {str(text)!r} is not an ISO 8601 date-time (e.g. 2018-05-25T02:00:00Z, UTC)"
+        ) from None
+    if d.tzinfo is None:
+        d = d.replace(tzinfo=_dt.UTC)
+    return (d - _EPOCH).total_seconds()
+
+
+def format_utc(posix_s: ArrayLike) -> NDArray:
+    """ISO 8601 UTC strings (``YYYY-MM-DDTHH:MM:SS.sssZ``) of POSIX seconds, as a str array."""
+    t = np.atleast_1d(np.asarray(posix_s, float))
+    out = []
+    for v in t:
+        ms = int(round(float(v) * 10**UTC_DECIMALS))
+        d = _EPOCH + _dt.timedelta(milliseconds=ms)
+        out.append(d.strftime("%Y-%m-%dT%H:%M:%S") + f".{ms % 1000:03d}Z")
+    return np.array(out, dtype=str)
+
+
+def read_utc_column(path: str | os.PathLike, column: str = TIME_UTC_COLUMN) -> NDArray | None:
+    """The ISO 8601 column ``column`` of a CSV as POSIX seconds, or None when it has none.
+
+    Every cell must be a date-time and the times must increase strictly (LogFormatError naming
+    the file, row and column otherwise).
+    """
+    text = read_text(path, "CSV file")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    header = [h.strip() for h in next(reader, [])]
+    if column not in header:
+        return None
+    k = header.index(column)
+    rows = [r for r in reader if r and any(c.strip() for c in r)]
+    out = np.empty(len(rows))
+    for j, r in enumerate(rows):
+        out[j] = parse_utc(r[k] if k < len(r) else "", f"{path}: column {column}, row {j + 2}")
+    step = np.diff(out)
+    if np.any(step <= 0):
+        j = int(np.flatnonzero(step <= 0)[0]) + 1
+        raise LogFormatError(
+            f"{path}: column {column}, row {j + 2}: {rows[j][k].strip()} does not follow "
+            f"{rows[j - 1][k].strip()}; times must increase strictly (sort the file)"
+        )
+    return out
 
 
 class SurveyLog(Table):
@@ -71,6 +143,46 @@ class SurveyLog(Table):
     def __init__(self, columns: Mapping[str, ArrayLike], source: str = "memory") -> None:
         super().__init__({k: np.asarray(v, float) for k, v in columns.items()}, source)
         self._R: NDArray | None = None
+
+    @classmethod
+    def read_csv(cls, path: str | os.PathLike, **kwargs: Any):
+        """Read and validate a log CSV (:func:`~asvsim.data.read_table`); a ``time_utc`` column
+        is parsed as ISO 8601 (:func:`read_utc_column`) and held as POSIX seconds."""
+        cols = read_table(path, cls.required)
+        if TIME_UTC_COLUMN in cols:
+            cols[TIME_UTC_COLUMN] = read_utc_column(path)
+        return cls(cols, source=str(path), **kwargs)
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write every column, in order, atomically; ``time_utc`` as ISO 8601 UTC."""
+        cols: dict[str, Any] = dict(self.columns)
+        if TIME_UTC_COLUMN in cols:
+            cols[TIME_UTC_COLUMN] = format_utc(cols[TIME_UTC_COLUMN])
+        write_table(path, cols)
+        return Path(path)
+
+    def utc_s(self, start_utc: str | float | None = None) -> NDArray | None:
+        """Absolute time of each sample, POSIX seconds (UTC), or None when unknown.
+
+        ``t_utc = time_utc`` when the log has that column, else ``start_utc + time_s``
+        (``start_utc``: an ISO 8601 text or POSIX seconds: the instant ``time_s`` counts from).
+
+        Raises
+        ------
+        LogFormatError
+            Both a ``time_utc`` column and ``start_utc`` (one of them, not two clocks).
+        """
+        if TIME_UTC_COLUMN in self.columns:
+            if start_utc is not None:
+                raise LogFormatError(
+                    f"{self.source}: the log has a time_utc column; give no start time as well "
+                    "(--start-utc is for logs without one)"
+                )
+            return self.columns[TIME_UTC_COLUMN]
+        if start_utc is None:
+            return None
+        t0 = start_utc if isinstance(start_utc, (int, float)) else parse_utc(start_utc, "start time")
+        return float(t0) + self.time_s
 
     @property
     def time_s(self) -> NDArray:

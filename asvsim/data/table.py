@@ -181,14 +181,17 @@ def write_table(path: str | os.PathLike, columns: Mapping[str, ArrayLike], fmt: 
     """Write ``{column: array}`` as a CSV with a header row, atomically.
 
     Values are written with ``fmt`` (a printf format); integer-valued columns whose dtype
-    is an integer are written as integers. The output is byte-identical for equal inputs.
+    is an integer are written as integers, string columns (e.g. ISO 8601 ``time_utc``) as they
+    are. The output is byte-identical for equal inputs.
     """
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
     n = {len(a) for a in arrays}
     if len(n) > 1:
         raise ValueError(f"columns have different lengths: {sorted(n)}")
-    fmts = ["%d" if np.issubdtype(a.dtype, np.integer) else fmt for a in arrays]
+    fmts = [
+        "%d" if np.issubdtype(a.dtype, np.integer) else "%s" if a.dtype.kind in "US" else fmt for a in arrays
+    ]
     table = np.empty((len(arrays[0]) if arrays else 0, len(arrays)), dtype=object)
     for k, a in enumerate(arrays):
         table[:, k] = a
