@@ -3,7 +3,8 @@
 :func:`collect` reads run folders as ``asvsim run`` writes them, each optionally with
 ``calibration/<method>/`` sub-folders as ``asvsim calibrate`` writes them, plus map folders as
 ``asvsim map`` writes them. :func:`write_report` renders ``report.md`` (figures linked) and
-``report.html`` (figures embedded as base64 PNG, one self-contained file).
+``report.html`` (figures embedded as base64 PNG, one self-contained file), and draws each map's
+total-field anomaly (``anomaly_nT`` of map.nc: F minus the core model) into ``figures/``.
 """
 
 from __future__ import annotations
@@ -138,10 +139,41 @@ def _method_params(cal: dict, method: str) -> dict:
     return {k: mp[k] for k in keys if k in mp} if keys else {"hard_iron_nT": cal.get("hard_iron_nT")}
 
 
+def _processing_rows(runs: list[RunEntry]) -> list[list]:
+    """One row per calibration that recorded a diurnal correction or an anomaly."""
+    rows = []
+    for r in runs:
+        for m, (cal, _met, _path) in r.calibrations.items():
+            d, a = cal.get("diurnal") or {}, cal.get("anomaly") or {}
+            if not d and not a:
+                continue
+            rows.append(
+                [
+                    r.name,
+                    m,
+                    f"{d.get('mode', '-')} ({d.get('format', '-')})" if d else "none",
+                    d.get("level_F_nT", "-"),
+                    d.get("level_source", "-"),
+                    d.get("variation_range_nT", "-"),
+                    d.get("variation_rms_nT", "-"),
+                    a.get("core_model", "-"),
+                    a.get("anomaly_mean_nT", "-"),
+                    a.get("anomaly_range_nT", "-"),
+                ]
+            )
+    return rows
+
+
 def markdown(
-    runs: list[RunEntry], maps: list[Path], title: str = "asvsim survey report"
+    runs: list[RunEntry],
+    maps: list[Path],
+    title: str = "asvsim survey report",
+    anomaly_figures: dict[str, Path] | None = None,
 ) -> tuple[str, list[Path]]:
-    """The report as Markdown and the list of figure files it shows (relative links kept absolute)."""
+    """The report as Markdown and the list of figure files it shows (relative links kept absolute).
+
+    ``anomaly_figures`` maps a map folder's name to its anomaly figure (:func:`write_report`
+    draws them)."""
     lines = [f"# {title}", ""]
     figs: list[Path] = []
     lines += ["## Runs", ""]
@@ -188,6 +220,19 @@ def markdown(
         if refusals:
             lines += ["**Methods that refused a log** (the data cannot support them)", ""]
             lines += _table(["run", "method", "reason"], refusals)
+    proc = _processing_rows(runs)
+    if proc:
+        lines += ["## Diurnal correction and anomaly", ""]
+        lines += [
+            "The base station's variation removed from F (dF = F_base(t) - level; docs/diurnal.md) and "
+            "the anomaly F - F_core of the core model at each sample.",
+            "",
+        ]
+        lines += _table(
+            ["run", "method", "correction", "base level F [nT]", "level", "dF range [nT]", "dF RMS [nT]",
+             "core model", "anomaly mean [nT]", "anomaly range [nT]"],
+            proc,
+        )  # fmt: skip
     for r in runs:
         lines += [f"## {r.name}", ""]
         for fname, caption in RUN_FIGURES:
@@ -257,6 +302,11 @@ def markdown(
                 if f.is_file():
                     figs.append(f)
                     lines += [f"![{caption}]({f})", f"*{mp.name}: {caption}*", ""]
+            f = (anomaly_figures or {}).get(mp.name)
+            if f is not None and Path(f).is_file():
+                caption = "Total-field anomaly: F minus the core model (after the diurnal correction)"
+                figs.append(Path(f))
+                lines += [f"![{caption}]({f})", f"*{mp.name}: {caption}*", ""]
     return "\n".join(lines) + "\n", figs
 
 
@@ -304,12 +354,33 @@ def _html(md: str) -> str:
     return "\n".join(out) + "\n"
 
 
+def anomaly_figures(maps: list[Path], fig_dir: Path) -> dict[str, Path]:
+    """Draw the anomaly map of every map folder holding a map.nc with ``anomaly_nT`` into
+    ``fig_dir/anomaly_<map>.png``; returns ``{map name: figure path}``."""
+    out = {}
+    for mp in maps:
+        if not (mp / "map.nc").is_file():
+            continue
+        from asvsim.data import read_grid
+        from asvsim.mapping.figures import anomaly_figure
+
+        ds = read_grid(mp / "map.nc")
+        if "anomaly_nT" not in ds or "mask" not in ds:
+            continue
+        path = fig_dir / f"anomaly_{mp.name}.png"
+        anomaly_figure(path, ds)
+        out[mp.name] = path
+    return out
+
+
 def write_report(run_dirs: list, map_dirs: list, out_dir: str | os.PathLike) -> list[Path]:
-    """Write ``report.md`` and ``report.html`` into ``out_dir``; returns their paths."""
+    """Write ``report.md`` and ``report.html`` (and the maps' anomaly figures under
+    ``figures/``) into ``out_dir``; returns the paths of the report files."""
     runs = collect(run_dirs)
     maps = collect_maps(map_dirs)
-    md, _ = markdown(runs, maps)
     out = Path(out_dir)
+    anomaly = anomaly_figures(maps, out / "figures")
+    md, _ = markdown(runs, maps, anomaly_figures=anomaly)
     with atomic_open(out / "report.md") as f:
         f.write(md)
     with atomic_open(out / "report.html") as f:

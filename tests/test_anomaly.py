@@ -56,7 +56,7 @@ def test_injected_anomaly_is_recovered_with_its_sign():
     F = np.linalg.norm(reference_field(lat, lon, 0.0, DATE), axis=1) + truth
     out, info = add_anomaly(_log(lat, lon, F), date=DATE)
     assert np.max(np.abs(out["anomaly_nT"] - truth)) < 0.01
-    assert np.allclose(out["anomaly_nT"], out["F_nT"] - out["F_core_nT"])
+    assert np.allclose(out["anomaly_nT"], out["F_nT"] - out["F_ref_nT"])
     assert info["core_model"] == "WMM2015" and info["epoch_source"] == "date"
     # with a model that differs, the anomaly changes by the models' difference (not silently auto)
     igrf, _ = add_anomaly(_log(lat, lon, F), date=DATE, model="IGRF14")

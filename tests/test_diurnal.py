@@ -306,7 +306,7 @@ def test_calibrate_with_an_iaga_base_station_removes_its_variation(files, tmp_pa
     F_true = np.linalg.norm(sv.B_true - dB, axis=1)
     err, err_raw = out.F_nT - F_true, raw.F_nT - F_true
     assert np.sqrt(np.mean(err**2)) < 0.5 * np.sqrt(np.mean(err_raw**2))
-    assert np.allclose(out["anomaly_nT"], out.F_nT - out["F_core_nT"])
+    assert np.allclose(out["anomaly_nT"], out.F_nT - out["F_ref_nT"])
     proj = dB @ (B_REF / np.linalg.norm(B_REF))  # what the variation does to F: dB . F-hat
     assert np.max(np.abs(out["diurnal_nT"] - proj)) < 0.1
     rep = json.loads((tmp_path / "o" / "calibration.json").read_text())

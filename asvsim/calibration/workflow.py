@@ -188,7 +188,8 @@ def apply_calibration(calibrator: Calibrator, log: SurveyLog) -> tuple[Any, dict
     Returns
     -------
     (CalibratedLog, dict)
-        The log (with ``diurnal_nT`` ... when corrected, ``F_core_nT`` and ``anomaly_nT``) and
+        The log (with ``diurnal_nT`` ... when corrected; ``F_ref_nT`` the core model's F at each
+        sample and ``anomaly_nT = F_nT - F_ref_nT``) and
         the record for calibration.json: ``diurnal`` (or None) and ``anomaly``.
     """
     from asvsim.errors import BaseStationError

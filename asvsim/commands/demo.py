@@ -1,8 +1,10 @@
 """``asvsim demo --out DIR``: the main job end to end (what ``make demo`` runs).
 
 Runs the five Jangseong survey tracks, calibrates each with the seed's 2d and 3d methods and
-the attitude-aided affine method, merges the affine-calibrated tracks, maps them with the GP
-and the two baselines against the truth grid of the whole site, and writes the report:
+the attitude-aided affine method (removing the base station's diurnal variation when the run
+wrote a base_station.csv, and adding the anomaly F - core model to every calibrated log),
+merges the affine-calibrated tracks, maps them with the GP and the two baselines against the
+truth grid of the whole site, and writes the report (with the maps' anomaly):
 DIR/runs/<track>/ (with calibration/<method>/), DIR/map/<method>/, DIR/truth_grid.nc,
 DIR/report/report.html and report.md. DIR is written whole (a temporary folder beside it,
 renamed into place when complete); each output folder inside it has its own manifest.json, as
@@ -54,6 +56,21 @@ def merged_truth_grid(results: list, out: Path) -> Path:
     path = out / "truth_grid.nc"
     write_grid(truth_grid(results[-1].world, lat, lon, depth), path)
     return path
+
+
+def base_station_level(path: Path):
+    """The quiet-time level of a simulated base station: the median of its static field
+    ``mag - diurnal`` (NED nT), what a surveyor's night-time level measures; it is common to
+    every track, so the tracks stay levelled with one another (a per-track mean would leave
+    each track's own mean variation in it)."""
+    import numpy as np
+
+    from asvsim.data import read_table
+
+    c = read_table(path)
+    if not all(f"diurnal_{a}_nT" in c and f"mag_{a}_nT" in c for a in "ned"):
+        return None
+    return np.array([float(np.median(c[f"mag_{a}_nT"] - c[f"diurnal_{a}_nT"])) for a in "ned"])
 
 
 def _relocate(tmp: Path, out: Path) -> None:
@@ -130,11 +147,16 @@ def _demo(scenarios: list, out: Path) -> list[tuple[Path, str]]:
         log = asvsim.SurveyLog.read_csv(d / "log.csv")
         truth = asvsim.Truth.read_csv(d / "truth.csv")
         ref = [float(f"{v:.3f}") for v in truth.reference_ned_nT]
+        # the survey date for the anomaly's core model, and the base station when the world has
+        # a diurnal variation (on the survey's clock: matched on time_s)
+        date = ((truth.params.get("world") or {}).get("config") or {}).get("date")
+        base = d / "base_station.csv"
+        extra = {"base_station": base, "base_level_nT": base_station_level(base)} if base.is_file() else {}
         for method in CAL_METHODS:
             try:
                 with warnings.catch_warnings(record=True) as caught:
                     warnings.simplefilter("always", CalibrationWarning)
-                    cal = asvsim.calibrate(log, method, reference_ned=ref)
+                    cal = asvsim.calibrate(log, method, reference_ned=ref, date=date, **extra)
             except CalibrationError as exc:  # the method refuses this motion: say so, go on
                 print(f"asvsim demo: {d.name} {method}: refused: {exc}", file=sys.stderr)
                 write_json(
@@ -147,7 +169,8 @@ def _demo(scenarios: list, out: Path) -> list[tuple[Path, str]]:
             manifest(d / "calibration" / method, f"calibrate {d.name} --method {method}")
             if method == MAP_INPUT_METHOD:
                 calibrated.append(d / "calibration" / method / "calibrated.csv")
-        _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)}", t0)
+        what = "with the base station's diurnal correction" if extra else "no base station"
+        _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)} ({what})", t0)
     truth = merged_truth_grid(results, out)
     map_dirs = []
     for method in MAP_METHODS:

@@ -24,7 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from asvsim.data.table import Table, read_table, read_text, write_table
+from asvsim.data import table as _table
+from asvsim.data.table import Table, read_table, read_text
 from asvsim.errors import LogFormatError
 from asvsim.frames import euler_to_dcm
 
@@ -155,10 +156,11 @@ class SurveyLog(Table):
 
     def to_csv(self, path: str | os.PathLike) -> Path:
         """Write every column, in order, atomically; ``time_utc`` as ISO 8601 UTC."""
+        if TIME_UTC_COLUMN not in self.columns:
+            return super().to_csv(path)
         cols: dict[str, Any] = dict(self.columns)
-        if TIME_UTC_COLUMN in cols:
-            cols[TIME_UTC_COLUMN] = format_utc(cols[TIME_UTC_COLUMN])
-        write_table(path, cols)
+        cols[TIME_UTC_COLUMN] = format_utc(cols[TIME_UTC_COLUMN])
+        _table.write_table(path, cols)  # looked up on the module (tests interrupt it there)
         return Path(path)
 
     def utc_s(self, start_utc: str | float | None = None) -> NDArray | None:

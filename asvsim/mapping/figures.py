@@ -104,3 +104,44 @@ def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | No
     fig = map_panels(ds, track_xy)
     fig.tight_layout()
     _save(fig, path)
+
+
+#: Percentile of |anomaly| that sets the symmetric colour range of an anomaly map (robust to a
+#: few extreme cells at the mask's edge).
+ANOMALY_COLOUR_PERCENTILE = 99.0
+
+
+def anomaly_map(ds: xr.Dataset, track_xy: ArrayLike | None = None, ax=None):
+    """The gridded total-field anomaly ``anomaly_nT = F - F_ref`` (F minus the core model when
+    the calibrated logs carried its per-sample ``F_ref_nT``) on a diverging, zero-centred colour
+    scale, cells outside the mask left blank, the track drawn when given. Returns the Axes."""
+    e = ds["easting_m"].values
+    n = ds["northing_m"].values
+    e0, n0 = np.floor(e.min()), np.floor(n.min())
+    ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
+    if ax is None:
+        ax = new_figure(figsize=(6.5, 5.5)).add_subplot()
+    shown = np.where(ds["mask"].values.astype(bool), ds["anomaly_nT"].values, np.nan)
+    finite = np.abs(shown[np.isfinite(shown)])
+    lim = float(np.percentile(finite, ANOMALY_COLOUR_PERCENTILE)) if finite.size else 1.0
+    im = ax.imshow(
+        shown, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest"
+    )
+    ax.figure.colorbar(im, ax=ax, label="anomaly (nT)")
+    if track_xy is not None:
+        t = np.asarray(track_xy, float)
+        s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
+        ax.plot(t[::s, 0] - e0, t[::s, 1] - n0, ",", color="k", alpha=0.3)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"easting - {e0:.0f} (m)")
+    ax.set_ylabel(f"northing - {n0:.0f} (m)")
+    ref = ds["anomaly_nT"].attrs.get("long_name", "F minus the reference")
+    ax.set_title(f"anomaly ({ref}), method {ds.attrs.get('method', '?')}", fontsize=9)
+    return ax
+
+
+def anomaly_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | None = None) -> None:
+    """:func:`anomaly_map`, saved as PNG at ``path``."""
+    fig = anomaly_map(ds, track_xy).figure
+    fig.tight_layout()
+    _save(fig, path)

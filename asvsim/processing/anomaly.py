@@ -1,6 +1,6 @@
 """The total-field anomaly: F minus the core model at each sample (docs/diurnal.md, Anomaly).
 
-``anomaly_nT = F_nT - |B_core(lat, lon, alt, t)|`` with ``B_core`` of
+``anomaly_nT = F_nT - F_ref_nT``, ``F_ref_nT = |B_core(lat, lon, alt, t)|`` with ``B_core`` of
 :func:`asvsim.field.reference_field` (``model="auto"``: the WMM release valid at the date,
 IGRF14 outside every WMM), after the diurnal correction of F. The epoch is the survey's mean
 absolute time (a ``time_utc`` column or a start instant) or a given date (midnight UTC); the
@@ -33,8 +33,9 @@ NODE_SPACING_DEG = 0.05
 MIN_HALF_WIDTH_DEG = 1e-3
 #: Height step for the vertical gradient, m (the field changes ~0.02 nT/m near the surface).
 HEIGHT_STEP_M = 100.0
-#: Columns the anomaly step adds: the core model's total field and the anomaly.
-ANOMALY_COLUMNS = ("F_core_nT", "anomaly_nT")
+#: Columns the anomaly step sets: the core model's total field at each sample (replacing the
+#: calibration's constant ``F_ref_nT``, so a map of ``F - F_ref`` is this anomaly) and the anomaly.
+ANOMALY_COLUMNS = ("F_ref_nT", "anomaly_nT")
 
 
 def _nodes(lo: float, hi: float) -> NDArray:
@@ -117,7 +118,7 @@ def add_anomaly(
     start_utc: str | float | None = None,
     reference_ned: ArrayLike | None = None,
 ) -> tuple[SurveyLog, dict[str, Any]]:
-    """Add ``F_core_nT`` and ``anomaly_nT = F_nT - F_core_nT`` to a calibrated log.
+    """Set ``F_ref_nT`` (the core model's F at each sample) and ``anomaly_nT = F_nT - F_ref_nT``.
 
     Parameters
     ----------
@@ -173,7 +174,7 @@ def add_anomaly(
         "anomaly_range_nT": [float(np.min(anomaly)), float(np.max(anomaly))],
         "F_core_mean_nT": float(np.mean(F_core)),
     }
-    return log.with_columns({"F_core_nT": F_core, "anomaly_nT": anomaly}), info
+    return log.with_columns({"F_ref_nT": F_core, "anomaly_nT": anomaly}), info
 
 
 __all__ = ["ANOMALY_COLUMNS", "add_anomaly", "core_field_at", "survey_epoch"]
