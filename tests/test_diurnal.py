@@ -260,9 +260,10 @@ def test_corrected_f_rmse_within_1p2x_of_the_survey_without_variation():
                     correct_before_fit=False)  # fmt: skip
     assert fixed["F_rmse_nT"] <= 1.2 * plain, (fixed["F_rmse_nT"], plain)
     assert raw > 1.5 * plain  # the variation matters on this survey
-    # correcting only after the fit is worse than not at all: the fit has absorbed part of the
-    # variation into the distortion, and removing all of it afterwards counts that part twice
-    assert after["F_rmse_nT"] > raw
+    # correcting only after the fit is worse: the fit has absorbed part of the variation (its
+    # mean into the scale of F, its heading-correlated part into the matrix), and removing all
+    # of it afterwards counts that part twice
+    assert after["F_rmse_nT"] > raw and after["F_rmse_offset_removed_nT"] > 1.3 * fixed["F_rmse_nT"]
     # the mean level leaves the window mean of dB . F-hat as an offset, removed with the offset
     mean = _f_rmse(sv1.log, sv0.B_true, B_REF, base_station=base, start_utc=START)
     assert mean["F_rmse_offset_removed_nT"] <= 1.2 * plain
