@@ -152,7 +152,7 @@ def _processing_rows(runs: list[RunEntry]) -> list[list]:
                     r.name,
                     m,
                     f"{d.get('mode', '-')} ({d.get('format', '-')})" if d else "none",
-                    d.get("level_F_nT", "-"),
+                    f"{d['level_F_nT']:.1f}" if isinstance(d.get("level_F_nT"), float) else "-",
                     d.get("level_source", "-"),
                     d.get("variation_range_nT", "-"),
                     d.get("variation_rms_nT", "-"),

@@ -299,20 +299,23 @@ REF = ",".join(f"{v:g}" for v in B_REF)
 
 def test_calibrate_with_an_iaga_base_station_removes_its_variation(files, tmp_path, capsys):
     d, sv, dB = files
+    # the contract's form: an IAGA-2002 XYZF 1-second file, --start-utc, the base's mean level
     argv = ["calibrate", str(d / "log.csv"), "--method", "affine", "--reference-ned", REF,
-            "--base-station", str(d / "base.sec"), "--start-utc", START, "--base-level", REF]  # fmt: skip
+            "--base-station", str(d / "base.sec"), "--start-utc", START]  # fmt: skip
     assert main([*argv, "--out", str(tmp_path / "o")]) == 0
     out = CalibratedLog.read_csv(tmp_path / "o" / "calibrated.csv")
     raw = asvsim.calibrate(sv.log, "affine", reference_ned=B_REF).transform(sv.log)  # no correction
     F_true = np.linalg.norm(sv.B_true - dB, axis=1)
     err, err_raw = out.F_nT - F_true, raw.F_nT - F_true
-    assert np.sqrt(np.mean(err**2)) < 0.5 * np.sqrt(np.mean(err_raw**2))
+    assert np.std(err) < 0.5 * np.std(err_raw)  # the mean level leaves a constant: compare scatter
     assert np.allclose(out["anomaly_nT"], out.F_nT - out["F_ref_nT"])
-    proj = dB @ (B_REF / np.linalg.norm(B_REF))  # what the variation does to F: dB . F-hat
+    # what the variation does to F: (dB - its survey mean) . F-hat
+    proj = (dB - dB.mean(axis=0)) @ (B_REF / np.linalg.norm(B_REF))
     assert np.max(np.abs(out["diurnal_nT"] - proj)) < 0.1
     rep = json.loads((tmp_path / "o" / "calibration.json").read_text())
     assert rep["diurnal"]["format"] == "IAGA-2002" and rep["diurnal"]["mode"] == "vector"
-    assert rep["diurnal"]["level_source"] == "given quiet-time level"
+    assert rep["diurnal"]["level_source"] == "mean over the survey window"
+    assert asvsim.correct_diurnal is correct_diurnal  # the public name
     assert rep["anomaly"]["core_model"] == "WMM2015" and rep["anomaly"]["epoch_source"] == "survey mean UTC"
 
 
