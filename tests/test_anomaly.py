@@ -103,3 +103,42 @@ def test_a_raw_log_has_no_anomaly():
                      "mag_y_nT", "mag_z_nT")})  # fmt: skip
     with pytest.raises(FieldModelError, match="no F_nT"):
         add_anomaly(sv, date=DATE)
+
+
+def test_report_shows_the_correction_table_and_anomaly_maps(tmp_path):
+    import json
+
+    import xarray as xr
+
+    from asvsim.mapping.figures import anomaly_map
+    from asvsim.report import collect, markdown
+
+    run = tmp_path / "run"
+    (run / "calibration" / "affine").mkdir(parents=True)
+    (run / "metrics.json").write_text("{}")
+    cal = {"diurnal": {"mode": "vector", "format": "IAGA-2002", "level_F_nT": 50012.34,
+                       "level_source": "mean over the survey window", "variation_range_nT": [-3.0, 4.0],
+                       "variation_rms_nT": 1.5},
+           "anomaly": {"core_model": "WMM2015", "anomaly_mean_nT": 0.5,
+                       "anomaly_range_nT": [-20.0, 30.0]}}  # fmt: skip
+    (run / "calibration" / "affine" / "calibration.json").write_text(json.dumps(cal))
+    fig = tmp_path / "anomaly_m.png"
+    fig.write_bytes(b"png")
+    mp = tmp_path / "m"
+    mp.mkdir()
+    (mp / "map_metrics.json").write_text("{}")
+    md, figs = markdown(collect([run]), [mp], anomaly_figures={"m": fig})
+    assert "## Diurnal correction and anomaly" in md
+    assert "| run | affine | vector (IAGA-2002) | 50012.3 | mean over the survey window |" in md
+    assert fig in figs and "F minus the core model" in md
+    # the figure: a zero-centred diverging scale over the mapped cells only
+    e, n = np.arange(0.0, 50.0, 5.0), np.arange(0.0, 40.0, 5.0)
+    a = np.outer(np.linspace(-1, 1, n.size), np.ones(e.size)) * 25.0
+    mask = np.ones_like(a, dtype=np.int8)
+    mask[0, 0] = 0
+    a[0, 0] = 1000.0  # outside the mask: not shown, not in the colour range
+    dims = ("northing_m", "easting_m")
+    ds = xr.Dataset({"anomaly_nT": (dims, a), "mask": (dims, mask)}, coords={"northing_m": n, "easting_m": e})
+    ax = anomaly_map(ds)
+    lo, hi = ax.images[0].get_clim()
+    assert lo == -hi and 20.0 < hi <= 25.0
