@@ -376,3 +376,17 @@ def test_read_base_station_dispatches_on_the_format(files):
     a, b = read_base_station(d / "base.sec"), read_base_station(d / "base.csv")
     assert a.utc and not b.utc and a.info["format"] == "IAGA-2002"
     assert np.allclose(a.time_s - T0, b.time_s) and np.allclose(a.ned_nT, b.ned_nT, atol=0.006)
+
+
+def test_a_one_second_record_may_end_up_to_one_interval_before_the_survey(survey):
+    assert survey.log.time_s[-1] == pytest.approx(599.9)
+    for last, ok in ((599.0, True), (598.0, False)):
+        tb = np.arange(-60.0, last + 0.5, 1.0)
+        b = B_REF + VARIATION.field_ned(tb)
+        base = BaseStation(tb + T0, np.linalg.norm(b, axis=1), b, True, "one-second base")
+        if ok:
+            corr = diurnal_variation(survey.log, base, START, B_REF)
+            assert np.isclose(corr.dB_ned_nT[-1], VARIATION.field_ned(last)).all()  # the end value held
+        else:
+            with pytest.raises(BaseStationError, match="does not cover"):
+                diurnal_variation(survey.log, base, START, B_REF)

@@ -46,7 +46,8 @@ from asvsim.frames import field_elements
 #: the sampling of INTERMAGNET's 1-minute products (the coarsest record a marine diurnal
 #: correction uses); the variation is interpolated linearly across shorter gaps.
 MAX_GAP_S = 60.0
-#: Slack (s) on the coverage test, for times rounded in files (1 ms, the time_utc resolution).
+#: Least slack (s) on the coverage test, for times rounded in files (1 ms, the time_utc
+#: resolution); the slack is one base sample interval when that is longer.
 COVERAGE_TOL_S = 1e-3
 #: Base-station vector columns of an asvsim base_station.csv (NED, nT).
 BASE_VECTOR = ("mag_n_nT", "mag_e_nT", "mag_d_nT")
@@ -265,7 +266,10 @@ def diurnal_variation(
         t = log.time_s
     tb = base.time_s
     t0, t1 = float(t[0]), float(t[-1])
-    if t0 < tb[0] - COVERAGE_TOL_S or t1 > tb[-1] + COVERAGE_TOL_S:
+    # a survey may overhang the record by up to one base sample interval (a 1-second record
+    # ends on a whole second, the log a fraction later): the end value is held there
+    tol = max(COVERAGE_TOL_S, float(np.median(np.diff(tb)))) if len(tb) > 1 else COVERAGE_TOL_S
+    if t0 < tb[0] - tol or t1 > tb[-1] + tol:
         raise BaseStationError(
             f"{base.source}: the base record ({_clock(tb[0], base.utc)} to {_clock(tb[-1], base.utc)}) "
             f"does not cover the survey ({_clock(t0, base.utc)} to {_clock(t1, base.utc)})"
