@@ -134,3 +134,9 @@ class StreamError(LogFormatError):
     """A sensor stream or an autopilot log cannot be imported: a bad or missing column, times
     that do not increase, no time overlap between the streams, a message the log lacks, or
     the optional reader (pymavlink) not installed."""
+
+
+# -- diurnal correction (issue #15, items 2-3) ------------------------------------------------------
+class BaseStationError(AsvsimError):
+    """A base-station record cannot correct a survey: it does not cover the survey's times,
+    its times are not on a clock the survey's can be matched to, or it holds no usable data."""

@@ -246,7 +246,8 @@ def write_table(
     Values are written with ``fmt`` (a printf format), or with ``formats[name]`` for the
     columns it names (e.g. ``{"time_unix_s": "%.6f"}``: a Unix time keeps its microseconds,
     which %.10g would round to seconds); integer-valued columns whose dtype is an integer are
-    written as integers. The output is byte-identical for equal inputs.
+    written as integers, string columns (e.g. ISO 8601 ``time_utc``) as they are. The output is
+    byte-identical for equal inputs.
     """
     names = list(columns)
     arrays = [np.asarray(columns[n]) for n in names]
@@ -255,7 +256,7 @@ def write_table(
         raise ValueError(f"columns have different lengths: {sorted(n)}")
     per = dict(formats or {})
     fmts = [
-        per.get(name, "%d" if np.issubdtype(a.dtype, np.integer) else fmt)
+        per.get(name, "%d" if np.issubdtype(a.dtype, np.integer) else "%s" if a.dtype.kind in "US" else fmt)
         for name, a in zip(names, arrays, strict=True)
     ]
     line = ",".join(fmts) + "\n"
