@@ -101,7 +101,7 @@ def run(args) -> int:
     from asvsim.io import write_manifest
 
     with output_folder(args, inputs=(scen_dir,)) as tmp:
-        folders = _demo(scenarios, tmp)
+        folders = _demo(scenarios, tmp, Path(args.out))
         _relocate(tmp, Path(args.out))
         for d, what in folders:  # after the relocation: the checksums are of the final bytes
             write_manifest(d, ["asvsim", "demo", *what.split()], __version__)
@@ -109,9 +109,10 @@ def run(args) -> int:
     return 0
 
 
-def _demo(scenarios: list, out: Path) -> list[tuple[Path, str]]:
+def _demo(scenarios: list, out: Path, final: Path | None = None) -> list[tuple[Path, str]]:
     """Run, calibrate, map and report into ``out``; returns the output folders made (with the
-    command each stands for), to receive a manifest.json."""
+    command each stands for), to receive a manifest.json. Messages name paths as under
+    ``final``, the folder ``out`` becomes when complete."""
     import asvsim
     from asvsim.calibration.workflow import write_calibration
     from asvsim.errors import CalibrationError, CalibrationWarning
@@ -158,7 +159,8 @@ def _demo(scenarios: list, out: Path) -> list[tuple[Path, str]]:
                     warnings.simplefilter("always", CalibrationWarning)
                     cal = asvsim.calibrate(log, method, reference_ned=ref, date=date, **extra)
             except CalibrationError as exc:  # the method refuses this motion: say so, go on
-                print(f"asvsim demo: {d.name} {method}: refused: {exc}", file=sys.stderr)
+                reason = str(exc).replace(str(out), str(final or out))
+                print(f"asvsim demo: {d.name} {method}: refused: {reason}", file=sys.stderr)
                 write_json(
                     d / "calibration" / method / "refused.json", {"method": method, "reason": str(exc)}
                 )
