@@ -15,7 +15,8 @@ PNG = b"\x89PNG\r\n\x1a\n fake"
 def _tree(root: Path) -> tuple[list[Path], list[Path]]:
     """Two runs (affine better on one, ellipsoid on the other; 3d refused on one) and two maps."""
     runs = []
-    for name, scores in (("t1", {"affine": 5.0, "ellipsoid": 9.0}), ("t2", {"affine": 7.0, "ellipsoid": 6.5})):
+    scored = (("t1", {"affine": 5.0, "ellipsoid": 9.0}), ("t2", {"affine": 7.0, "ellipsoid": 6.5}))
+    for name, scores in scored:
         r = root / "runs" / name
         (r / "figures").mkdir(parents=True)
         (r / "figures" / "trajectory.png").write_bytes(PNG)
