@@ -1,13 +1,18 @@
-"""Forward kernels of the anomaly sources: numpy, vectorised over sources and points.
+"""Forward kernels of the anomaly sources.
 
 Positions are local NED metres (down positive), fields NED nT. The source classes of
 :mod:`asvsim.field.sources` hold the parameters and call these; they can also be called on
-raw arrays (many dipoles at once, a prism's tensor, a set of spectral modes).
+raw arrays (many dipoles at once, many prisms at once, a prism's tensor, spectral modes).
 
 - :func:`dipole_field`: summed field of point dipoles.
-- :func:`prism_tensor` / :func:`prism_field`: uniformly magnetised rectangular prism, closed
+- :func:`prism_tensor` / :func:`prism_field`: uniformly magnetised rectangular prisms, closed
   form (Bhattacharyya 1964; the prism-gravity-gradient kernels of Plouff 1976 / Nagy et al.
   2000 via Poisson's relation).
+
+The dipole and prism functions take ``backend="numba"`` (default: the compiled kernels of
+:mod:`asvsim.field.kernels_jit`, parallel over points, faster than harmonica's parallel
+kernels, see ``benchmarks/bench_peers.py``) or ``backend="numpy"`` (the vectorised numpy
+reference they are tested against). Both give the same values to rounding.
 - :class:`Modes`, :func:`draw_modes`, :func:`modes_field`, :func:`modes_field_grid`: a sum of
   random spectral modes, each an exact potential field (the random geology of
   :class:`~asvsim.field.sources.RandomField`).
@@ -22,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import FieldModelError
+from asvsim.field.kernels_jit import dipole_sum, prism_sum, prism_tensor_points
 
 #: Vacuum magnetic permeability mu0 in N / A^2 (T m / A), CODATA 2018 (Tiesinga et al.
 #: 2021): 1.25663706212e-6, relative standard uncertainty 1.5e-10. Since the 2019 SI
@@ -33,6 +39,8 @@ MU0_NT = MU0 * 1e9
 #: mu0 / (4 pi) in nT m / A: ``B[nT] = MU0_4PI_NT * m[A m^2] / r[m]^3`` for a dipole
 #: (100.000000055, CODATA 2018).
 MU0_4PI_NT = MU0_NT / (4.0 * math.pi)
+#: Implementations of the dipole and prism kernels: compiled (default) and the numpy reference.
+BACKENDS = ("numba", "numpy")
 #: Source-point pairs evaluated per vectorised chunk (bounds memory, keeps data in cache).
 PAIR_CHUNK = 2**14
 #: Spectral modes evaluated per chunk of points, same purpose.
@@ -59,6 +67,16 @@ def grid_points(north_m: NDArray, east_m: NDArray, down_m: float) -> NDArray[np.
     return np.column_stack([gn.ravel(), ge.ravel(), np.full(gn.size, float(down_m))])
 
 
+def _check_backend(backend: str) -> None:
+    if backend not in BACKENDS:
+        raise FieldModelError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+
+
+def _columns(a: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    """The three columns of an (n, 3) array as contiguous 1-D arrays."""
+    return tuple(np.ascontiguousarray(a[:, c]) for c in range(3))
+
+
 def direction_ned(inclination_deg: float, declination_deg: float) -> NDArray[np.float64]:
     """Unit NED vector of an inclination (down positive) and declination (east of north)."""
     i, d = math.radians(inclination_deg), math.radians(declination_deg)
@@ -66,8 +84,10 @@ def direction_ned(inclination_deg: float, declination_deg: float) -> NDArray[np.
 
 
 # ------------------------------------------------------------------------- dipoles
-def dipole_field(positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike) -> NDArray[np.float64]:
-    """Summed field of point dipoles, vectorised over dipoles and points.
+def dipole_field(
+    positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike, *, backend: str = "numba"
+) -> NDArray[np.float64]:
+    """Summed field of point dipoles at points.
 
     Parameters
     ----------
@@ -77,18 +97,33 @@ def dipole_field(positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: Array
         Dipole moments, NED components in A m^2.
     points_m : array_like, shape (n, 3)
         Evaluation points, local NED metres.
+    backend : {"numba", "numpy"}
+        The compiled kernel (parallel over points) or the numpy reference (chunks of about
+        :data:`PAIR_CHUNK` dipole-point pairs, so memory stays bounded).
 
     Returns
     -------
     ndarray, shape (n, 3)
-        ``sum_k mu0 / (4 pi r^3) (3 (m_k . r_hat) r_hat - m_k)`` in nT, with ``r`` from the
-        dipole to the point. A point exactly at a dipole gets NaN.
-
-    Notes
-    -----
-    Work is done in chunks of about :data:`PAIR_CHUNK` dipole-point pairs, so memory stays
-    bounded (a few MB) for any number of points.
+        NED field in nT, ``B = sum_k mu0 / (4 pi) (3 (m_k . r) r / r^5 - m_k / r^3)`` with
+        ``r`` from dipole k to the point and mu0 CODATA 2018 (:data:`MU0`). A point exactly at
+        a dipole gets NaN.
     """
+    _check_backend(backend)
+    if backend == "numba":
+        pos = np.ascontiguousarray(np.asarray(positions_m, float).reshape(-1, 3))
+        mom = np.ascontiguousarray(np.asarray(moments_Am2, float).reshape(-1, 3))
+        if pos.shape != mom.shape:
+            raise FieldModelError(f"positions_m {pos.shape} and moments_Am2 {mom.shape} differ in shape")
+        px, py, pz = _columns(as_points(points_m))
+        b = np.zeros((3, px.size))
+        dipole_sum(px, py, pz, pos, mom, b[0], b[1], b[2])
+        b *= MU0_4PI_NT
+        return b.T.copy()
+    return _dipole_field_numpy(positions_m, moments_Am2, points_m)
+
+
+def _dipole_field_numpy(positions_m: ArrayLike, moments_Am2: ArrayLike, points_m: ArrayLike) -> NDArray:
+    """The numpy reference of :func:`dipole_field`, vectorised over chunks of pairs."""
     pos = np.asarray(positions_m, float).reshape(-1, 3)
     mom = np.asarray(moments_Am2, float).reshape(-1, 3)
     pts = as_points(points_m)
@@ -155,6 +190,8 @@ def prism_tensor(
     north_m: tuple[float, float],
     east_m: tuple[float, float],
     down_m: tuple[float, float],
+    *,
+    backend: str = "numba",
 ) -> NDArray[np.float64]:
     """Second derivatives of the Newtonian potential of a unit-density rectangular prism.
 
@@ -163,7 +200,10 @@ def prism_tensor(
     ``H = T M / (4 pi)`` for a uniform magnetisation M. With corner offsets
     ``(u, v, w) = corner - point``, ``R = |(u, v, w)|`` and sign s (+1 upper, -1 lower
     bound per axis): ``T_xx = -sum s atan(v w / (u R))`` (cyclic for yy, zz) and
-    ``T_xy = sum s log(w + R)`` (cyclic for xz, yz).
+    ``T_xy = sum s log(w + R)`` (cyclic for xz, yz); the arctangent takes its limit
+    ``+-pi/2`` at ``u R = 0`` and the log is evaluated as ``log(rho^2) - log(R - w)`` for
+    ``w < 0`` (no cancellation; ``rho^2 = u^2 + v^2``, its log dropped when 0, where it
+    cancels between two corners), so points on faces and edges get finite values.
 
     Parameters
     ----------
@@ -171,12 +211,32 @@ def prism_tensor(
         Local NED points in metres.
     north_m, east_m, down_m : (float, float)
         Extent of the prism along each axis, lower < upper.
+    backend : {"numba", "numpy"}
+        Compiled kernel (:func:`asvsim.field.kernels_jit.prism_tensor_point`) or the numpy
+        reference.
 
     Returns
     -------
     ndarray, shape (n, 3, 3)
         Symmetric tensors; trace 0 outside the prism, -4 pi inside.
     """
+    _check_backend(backend)
+    if backend == "numba":
+        p = np.ascontiguousarray(as_points(points_m))
+        bound = np.ascontiguousarray(np.array([north_m, east_m, down_m], float).reshape(6))
+        out = np.empty((p.shape[0], 3, 3))
+        prism_tensor_points(p, bound, out)
+        return out
+    return _prism_tensor_numpy(points_m, north_m, east_m, down_m)
+
+
+def _prism_tensor_numpy(
+    points_m: ArrayLike,
+    north_m: tuple[float, float],
+    east_m: tuple[float, float],
+    down_m: tuple[float, float],
+) -> NDArray[np.float64]:
+    """The numpy reference of :func:`prism_tensor`, vectorised over points and corners."""
     p = as_points(points_m)
     bounds = np.array([north_m, east_m, down_m], float)  # (3, 2)
     # corner offsets, shape (3, n, 8): axis 0 is (u, v, w)
@@ -221,21 +281,54 @@ def prism_contains(
 
 def prism_field(
     points_m: ArrayLike,
-    north_m: tuple[float, float],
-    east_m: tuple[float, float],
-    down_m: tuple[float, float],
-    magnetization_Am: NDArray[np.float64],
+    north_m: ArrayLike,
+    east_m: ArrayLike,
+    down_m: ArrayLike,
+    magnetization_Am: ArrayLike,
+    *,
+    backend: str = "numba",
 ) -> NDArray[np.float64]:
-    """Field (n, 3) in nT of a uniformly magnetised prism (``magnetization_Am`` NED, A/m).
+    """Summed field of uniformly magnetised rectangular prisms at points.
 
-    Outside ``B = mu0 T M / (4 pi)``; inside ``B = mu0 (T M / (4 pi) + M)``, ``T`` being
-    :func:`prism_tensor`.
+    Parameters
+    ----------
+    points_m : array_like, shape (n, 3)
+        Local NED points in metres.
+    north_m, east_m, down_m : array_like, shape (2,) or (k, 2)
+        Extents (lower, upper) of one prism or of k prisms along north, east and down.
+    magnetization_Am : array_like, shape (3,) or (k, 3)
+        Uniform magnetisation of each prism, NED components in A/m.
+    backend : {"numba", "numpy"}
+        Compiled kernel (parallel over points, :func:`asvsim.field.kernels_jit.prism_sum`)
+        or the numpy reference (one :func:`prism_tensor` per prism).
+
+    Returns
+    -------
+    ndarray, shape (n, 3)
+        NED field in nT: outside a prism ``B = mu0 T M / (4 pi)``, strictly inside
+        ``B = mu0 (T M / (4 pi) + M)``, ``T`` being :func:`prism_tensor` and mu0 CODATA 2018
+        (:data:`MU0`); summed over the prisms.
     """
-    p = as_points(points_m)
-    t = prism_tensor(p, north_m, east_m, down_m)
-    b = MU0_4PI_NT * (t @ magnetization_Am)
-    b[prism_contains(p, north_m, east_m, down_m)] += MU0_NT * magnetization_Am
-    return b
+    _check_backend(backend)
+    p = np.ascontiguousarray(as_points(points_m))
+    ext = [np.asarray(e, float).reshape(-1, 2) for e in (north_m, east_m, down_m)]
+    mag = np.asarray(magnetization_Am, float).reshape(-1, 3)
+    if not ext[0].shape[0] == ext[1].shape[0] == ext[2].shape[0] == mag.shape[0]:
+        raise FieldModelError(
+            f"prism_field: north_m, east_m, down_m and magnetization_Am give different prism counts "
+            f"{[e.shape[0] for e in ext] + [mag.shape[0]]}"
+        )
+    if backend == "numba":
+        bounds = np.ascontiguousarray(np.concatenate(ext, axis=1))  # (k, 6): n0 n1 e0 e1 d0 d1
+        out = np.zeros((p.shape[0], 3))
+        prism_sum(p, bounds, np.ascontiguousarray(mag), MU0_4PI_NT, MU0_NT, out)
+        return out
+    out = np.zeros((p.shape[0], 3))
+    for n_m, e_m, d_m, m in zip(*ext, mag, strict=True):
+        t = _prism_tensor_numpy(p, n_m, e_m, d_m)
+        out += MU0_4PI_NT * (t @ m)
+        out[prism_contains(p, n_m, e_m, d_m)] += MU0_NT * m
+    return out
 
 
 # ------------------------------------------------------------------ spectral modes
