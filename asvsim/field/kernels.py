@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import FieldModelError
-from asvsim.field.kernels_jit import dipole_sum, prism_sum, prism_tensor_points
+from asvsim.field import kernels_jit as kj
 
 #: Vacuum magnetic permeability mu0 in N / A^2 (T m / A), CODATA 2018 (Tiesinga et al.
 #: 2021): 1.25663706212e-6, relative standard uncertainty 1.5e-10. Since the 2019 SI
@@ -116,7 +116,8 @@ def dipole_field(
             raise FieldModelError(f"positions_m {pos.shape} and moments_Am2 {mom.shape} differ in shape")
         px, py, pz = _columns(as_points(points_m))
         b = np.zeros((3, px.size))
-        dipole_sum(px, py, pz, pos, mom, b[0], b[1], b[2])
+        parallel = pos.shape[0] * px.size >= kj.PARALLEL_MIN_DIPOLE_PAIRS
+        (kj.dipole_sum if parallel else kj.dipole_sum_serial)(px, py, pz, pos, mom, b[0], b[1], b[2])
         b *= MU0_4PI_NT
         return b.T.copy()
     return _dipole_field_numpy(positions_m, moments_Am2, points_m)
@@ -225,7 +226,8 @@ def prism_tensor(
         p = np.ascontiguousarray(as_points(points_m))
         bound = np.ascontiguousarray(np.array([north_m, east_m, down_m], float).reshape(6))
         out = np.empty((p.shape[0], 3, 3))
-        prism_tensor_points(p, bound, out)
+        parallel = p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS
+        (kj.prism_tensor_points if parallel else kj.prism_tensor_points_serial)(p, bound, out)
         return out
     return _prism_tensor_numpy(points_m, north_m, east_m, down_m)
 
@@ -321,7 +323,10 @@ def prism_field(
     if backend == "numba":
         bounds = np.ascontiguousarray(np.concatenate(ext, axis=1))  # (k, 6): n0 n1 e0 e1 d0 d1
         out = np.zeros((p.shape[0], 3))
-        prism_sum(p, bounds, np.ascontiguousarray(mag), MU0_4PI_NT, MU0_NT, out)
+        parallel = bounds.shape[0] * p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS
+        (kj.prism_sum if parallel else kj.prism_sum_serial)(
+            p, bounds, np.ascontiguousarray(mag), MU0_4PI_NT, MU0_NT, out
+        )
         return out
     out = np.zeros((p.shape[0], 3))
     for n_m, e_m, d_m, m in zip(*ext, mag, strict=True):

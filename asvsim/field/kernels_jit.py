@@ -46,7 +46,14 @@ from asvsim.jit import FAST_MATH_FLAGS, kernel
 #: the dipoles stream past; 1e5 points give ~200 blocks to share between the threads.
 DIPOLE_BLOCK = 512
 
-_PARALLEL = {"cache": True, "parallel": True, "fastmath": set(FAST_MATH_FLAGS), "error_model": "numpy"}
+_SERIAL = {"cache": True, "fastmath": set(FAST_MATH_FLAGS), "error_model": "numpy"}
+_PARALLEL = {**_SERIAL, "parallel": True}
+#: Below these numbers of source-point pairs the serial drivers run (on the calling thread):
+#: waking the worker threads costs tens of microseconds on an idle machine and milliseconds
+#: on a loaded one, more than the work (about 1 ns per dipole pair and 0.2 us per prism pair
+#: on one core, measured with benchmarks/bench_peers.py). Either driver gives equal results.
+PARALLEL_MIN_DIPOLE_PAIRS = 2**17
+PARALLEL_MIN_PRISM_PAIRS = 2**10
 
 
 # ------------------------------------------------------------------------- dipoles
@@ -69,16 +76,12 @@ def dipole_block(px, py, pz, qx, qy, qz, mx, my, mz, bx, by, bz):
         bz[i] += (a * dz - mz) * ir3
 
 
-@njit(**_PARALLEL)
-def dipole_sum(px, py, pz, positions, moments, bx, by, bz):
-    """``b += sum over dipoles`` of :func:`dipole_block`, blocks of points spread over threads.
-
-    ``positions``, ``moments``: (k, 3) C-contiguous NED arrays; points and outputs as in
-    :func:`dipole_block` (length n).
-    """
+@kernel
+def dipole_blocks(px, py, pz, positions, moments, bx, by, bz, first, last):
+    """:func:`dipole_block` of every dipole on the blocks ``first`` to ``last - 1`` of
+    :data:`DIPOLE_BLOCK` points (the dipoles stream past a block's outputs, kept in L1)."""
     n = px.size
-    n_blocks = (n + DIPOLE_BLOCK - 1) // DIPOLE_BLOCK
-    for c in prange(n_blocks):
+    for c in range(first, last):
         lo = c * DIPOLE_BLOCK
         hi = min(n, lo + DIPOLE_BLOCK)
         sx, sy, sz = px[lo:hi], py[lo:hi], pz[lo:hi]
@@ -87,6 +90,23 @@ def dipole_sum(px, py, pz, positions, moments, bx, by, bz):
             q = positions[k]
             m = moments[k]
             dipole_block(sx, sy, sz, q[0], q[1], q[2], m[0], m[1], m[2], ox, oy, oz)
+
+
+@njit(**_PARALLEL)
+def dipole_sum(px, py, pz, positions, moments, bx, by, bz):
+    """``b += sum over dipoles`` of :func:`dipole_block`, blocks of points spread over threads.
+
+    ``positions``, ``moments``: (k, 3) C-contiguous NED arrays; points and outputs as in
+    :func:`dipole_block` (length n).
+    """
+    for c in prange((px.size + DIPOLE_BLOCK - 1) // DIPOLE_BLOCK):
+        dipole_blocks(px, py, pz, positions, moments, bx, by, bz, c, c + 1)
+
+
+@njit(**_SERIAL)
+def dipole_sum_serial(px, py, pz, positions, moments, bx, by, bz):
+    """:func:`dipole_sum` on the calling thread (small calls: no thread wake-up)."""
+    dipole_blocks(px, py, pz, positions, moments, bx, by, bz, 0, (px.size + DIPOLE_BLOCK - 1) // DIPOLE_BLOCK)
 
 
 # -------------------------------------------------------------------------- prisms
@@ -214,44 +234,60 @@ def prism_tensor_point(x, y, z, n0, n1, e0, e1, d0, d1):
     return txx, tyy, tzz, np.log(nxy / dxy), np.log(nxz / dxz), np.log(nyz / dyz)
 
 
+@kernel
+def prism_point_sum(x, y, z, bounds, magnetization, mu0_4pi, mu0):
+    """Field ``sum_k mu0_4pi T_k M_k`` (+ ``mu0 M_k`` strictly inside prism k) at (x, y, z).
+
+    ``bounds`` (k, 6) as (n0, n1, e0, e1, d0, d1), ``magnetization`` (k, 3) NED.
+    """
+    bx = 0.0
+    by = 0.0
+    bz = 0.0
+    for k in range(bounds.shape[0]):
+        b = bounds[k]
+        n0, n1, e0, e1, d0, d1 = b[0], b[1], b[2], b[3], b[4], b[5]
+        txx, tyy, tzz, txy, txz, tyz = prism_tensor_point(x, y, z, n0, n1, e0, e1, d0, d1)
+        mx = magnetization[k, 0]
+        my = magnetization[k, 1]
+        mz = magnetization[k, 2]
+        bx += mu0_4pi * (txx * mx + txy * my + txz * mz)
+        by += mu0_4pi * (txy * mx + tyy * my + tyz * mz)
+        bz += mu0_4pi * (txz * mx + tyz * my + tzz * mz)
+        if n0 < x < n1 and e0 < y < e1 and d0 < z < d1:
+            bx += mu0 * mx
+            by += mu0 * my
+            bz += mu0 * mz
+    return bx, by, bz
+
+
 @njit(**_PARALLEL)
 def prism_sum(points, bounds, magnetization, mu0_4pi, mu0, out):
-    """``out += sum over prisms`` of ``mu0_4pi T M`` (+ ``mu0 M`` strictly inside), parallel over
-    points.
-
-    ``points`` (n, 3) NED, ``bounds`` (k, 6) as (n0, n1, e0, e1, d0, d1), ``magnetization``
-    (k, 3) NED, ``out`` (n, 3).
-    """
+    """``out += sum over prisms`` (:func:`prism_point_sum`), parallel over the (n, 3) NED
+    ``points``; ``out`` (n, 3)."""
     for p in prange(points.shape[0]):
-        x = points[p, 0]
-        y = points[p, 1]
-        z = points[p, 2]
-        bx = 0.0
-        by = 0.0
-        bz = 0.0
-        for k in range(bounds.shape[0]):
-            b = bounds[k]
-            n0, n1, e0, e1, d0, d1 = b[0], b[1], b[2], b[3], b[4], b[5]
-            txx, tyy, tzz, txy, txz, tyz = prism_tensor_point(x, y, z, n0, n1, e0, e1, d0, d1)
-            mx = magnetization[k, 0]
-            my = magnetization[k, 1]
-            mz = magnetization[k, 2]
-            bx += mu0_4pi * (txx * mx + txy * my + txz * mz)
-            by += mu0_4pi * (txy * mx + tyy * my + tyz * mz)
-            bz += mu0_4pi * (txz * mx + tyz * my + tzz * mz)
-            if n0 < x < n1 and e0 < y < e1 and d0 < z < d1:
-                bx += mu0 * mx
-                by += mu0 * my
-                bz += mu0 * mz
+        q = points[p]
+        bx, by, bz = prism_point_sum(q[0], q[1], q[2], bounds, magnetization, mu0_4pi, mu0)
         out[p, 0] += bx
         out[p, 1] += by
         out[p, 2] += bz
 
 
-@njit(**_PARALLEL)
-def prism_tensor_points(points, bound, out):
-    """``out[p] = T`` (n, 3, 3) of one prism ``bound`` = (n0, n1, e0, e1, d0, d1) at ``points``."""
-    for p in prange(points.shape[0]):
+@njit(**_SERIAL)
+def prism_sum_serial(points, bounds, magnetization, mu0_4pi, mu0, out):
+    """:func:`prism_sum` on the calling thread (small calls: no thread wake-up)."""
+    for p in range(points.shape[0]):
+        q = points[p]
+        bx, by, bz = prism_point_sum(q[0], q[1], q[2], bounds, magnetization, mu0_4pi, mu0)
+        out[p, 0] += bx
+        out[p, 1] += by
+        out[p, 2] += bz
+
+
+@kernel
+def prism_tensor_rows(points, bound, out, first, last):
+    """``out[p] = T`` (3, 3) of the prism ``bound`` = (n0, n1, e0, e1, d0, d1) at the NED
+    ``points[p]``, for p in [first, last)."""
+    for p in range(first, last):
         q = points[p]
         b = bound
         t = prism_tensor_point(q[0], q[1], q[2], b[0], b[1], b[2], b[3], b[4], b[5])
@@ -262,3 +298,16 @@ def prism_tensor_points(points, bound, out):
         out[p, 0, 1] = out[p, 1, 0] = txy
         out[p, 0, 2] = out[p, 2, 0] = txz
         out[p, 1, 2] = out[p, 2, 1] = tyz
+
+
+@njit(**_PARALLEL)
+def prism_tensor_points(points, bound, out):
+    """:func:`prism_tensor_rows` of all (n, 3) ``points`` into ``out`` (n, 3, 3), in parallel."""
+    for p in prange(points.shape[0]):
+        prism_tensor_rows(points, bound, out, p, p + 1)
+
+
+@njit(**_SERIAL)
+def prism_tensor_points_serial(points, bound, out):
+    """:func:`prism_tensor_points` on the calling thread."""
+    prism_tensor_rows(points, bound, out, 0, points.shape[0])
