@@ -101,6 +101,15 @@ def test_serial_and_parallel_drivers_and_thread_counts_agree_bit_for_bit(rng):
         tensor(pts, bounds[0], t)
         return b, f, t
 
+    def dip_serial(*args):
+        J.dipole_blocks(*args, 0, (len(pts) + J.DIPOLE_BLOCK - 1) // J.DIPOLE_BLOCK)
+
+    def prism_serial(*args):
+        J.prism_rows(*args, 0, len(pts))
+
+    def tensor_serial(*args):
+        J.prism_tensor_rows(*args, 0, len(pts))
+
     before = numba.get_num_threads()
     try:
         numba.set_num_threads(1)
@@ -109,7 +118,7 @@ def test_serial_and_parallel_drivers_and_thread_counts_agree_bit_for_bit(rng):
         many = run(J.dipole_sum, J.prism_sum, J.prism_tensor_points)
     finally:
         numba.set_num_threads(before)
-    serial = run(J.dipole_sum_serial, J.prism_sum_serial, J.prism_tensor_points_serial)
+    serial = run(dip_serial, prism_serial, tensor_serial)
     for a, b, c in zip(one, many, serial, strict=True):
         assert np.array_equal(a, b) and np.array_equal(a, c)
     assert np.abs(one[0]).max() > 0 and np.abs(one[1]).max() > 0
@@ -193,9 +202,9 @@ def test_bad_backend_and_prism_counts_are_refused():
 
 
 def test_inner_kernels_are_compiled_without_nrt_and_cached():
-    for f in (J.dipole_block, J.dipole_blocks, J.prism_tensor_point, J.prism_point_sum, J.prism_tensor_rows):
+    for f in (J.dipole_block, J.dipole_blocks, J.prism_tensor_point, J.prism_point_sum, J.prism_rows):
         assert f.targetoptions["_nrt"] is False, f.py_func.__qualname__
     for f in (J.dipole_sum, J.prism_sum, J.prism_tensor_points):
         assert f.targetoptions["parallel"] is True
-    for f in (J.dipole_sum, J.prism_sum, J.prism_tensor_points, J.dipole_sum_serial, J.prism_sum_serial):
+    for f in (J.dipole_sum, J.prism_sum, J.prism_tensor_points, J.dipole_blocks, J.prism_rows):
         assert f._cache.__class__.__name__ != "NullCache", f.py_func.__qualname__

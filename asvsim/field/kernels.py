@@ -8,14 +8,14 @@ raw arrays (many dipoles at once, many prisms at once, a prism's tensor, spectra
 - :func:`prism_tensor` / :func:`prism_field`: uniformly magnetised rectangular prisms, closed
   form (Bhattacharyya 1964; the prism-gravity-gradient kernels of Plouff 1976 / Nagy et al.
   2000 via Poisson's relation).
+- :class:`Modes`, :func:`draw_modes`, :func:`modes_field`, :func:`modes_field_grid`: a sum of
+  random spectral modes, each an exact potential field (the random geology of
+  :class:`~asvsim.field.sources.RandomField`).
 
 The dipole and prism functions take ``backend="numba"`` (default: the compiled kernels of
 :mod:`asvsim.field.kernels_jit`, parallel over points, faster than harmonica's parallel
 kernels, see ``benchmarks/bench_peers.py``) or ``backend="numpy"`` (the vectorised numpy
 reference they are tested against). Both give the same values to rounding.
-- :class:`Modes`, :func:`draw_modes`, :func:`modes_field`, :func:`modes_field_grid`: a sum of
-  random spectral modes, each an exact potential field (the random geology of
-  :class:`~asvsim.field.sources.RandomField`).
 """
 
 from __future__ import annotations
@@ -116,8 +116,11 @@ def dipole_field(
             raise FieldModelError(f"positions_m {pos.shape} and moments_Am2 {mom.shape} differ in shape")
         px, py, pz = _columns(as_points(points_m))
         b = np.zeros((3, px.size))
-        parallel = pos.shape[0] * px.size >= kj.PARALLEL_MIN_DIPOLE_PAIRS
-        (kj.dipole_sum if parallel else kj.dipole_sum_serial)(px, py, pz, pos, mom, b[0], b[1], b[2])
+        if pos.shape[0] * px.size >= kj.PARALLEL_MIN_DIPOLE_PAIRS:
+            kj.dipole_sum(px, py, pz, pos, mom, b[0], b[1], b[2])
+        else:
+            n_blocks = (px.size + kj.DIPOLE_BLOCK - 1) // kj.DIPOLE_BLOCK
+            kj.dipole_blocks(px, py, pz, pos, mom, b[0], b[1], b[2], 0, n_blocks)
         b *= MU0_4PI_NT
         return b.T.copy()
     return _dipole_field_numpy(positions_m, moments_Am2, points_m)
@@ -226,8 +229,10 @@ def prism_tensor(
         p = np.ascontiguousarray(as_points(points_m))
         bound = np.ascontiguousarray(np.array([north_m, east_m, down_m], float).reshape(6))
         out = np.empty((p.shape[0], 3, 3))
-        parallel = p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS
-        (kj.prism_tensor_points if parallel else kj.prism_tensor_points_serial)(p, bound, out)
+        if p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS:
+            kj.prism_tensor_points(p, bound, out)
+        else:
+            kj.prism_tensor_rows(p, bound, out, 0, p.shape[0])
         return out
     return _prism_tensor_numpy(points_m, north_m, east_m, down_m)
 
@@ -323,10 +328,11 @@ def prism_field(
     if backend == "numba":
         bounds = np.ascontiguousarray(np.concatenate(ext, axis=1))  # (k, 6): n0 n1 e0 e1 d0 d1
         out = np.zeros((p.shape[0], 3))
-        parallel = bounds.shape[0] * p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS
-        (kj.prism_sum if parallel else kj.prism_sum_serial)(
-            p, bounds, np.ascontiguousarray(mag), MU0_4PI_NT, MU0_NT, out
-        )
+        mag = np.ascontiguousarray(mag)
+        if bounds.shape[0] * p.shape[0] >= kj.PARALLEL_MIN_PRISM_PAIRS:
+            kj.prism_sum(p, bounds, mag, MU0_4PI_NT, MU0_NT, out)
+        else:
+            kj.prism_rows(p, bounds, mag, MU0_4PI_NT, MU0_NT, out, 0, p.shape[0])
         return out
     out = np.zeros((p.shape[0], 3))
     for n_m, e_m, d_m, m in zip(*ext, mag, strict=True):

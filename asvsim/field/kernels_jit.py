@@ -46,9 +46,10 @@ from asvsim.jit import FAST_MATH_FLAGS, kernel
 #: the dipoles stream past; 1e5 points give ~200 blocks to share between the threads.
 DIPOLE_BLOCK = 512
 
-_SERIAL = {"cache": True, "fastmath": set(FAST_MATH_FLAGS), "error_model": "numpy"}
-_PARALLEL = {**_SERIAL, "parallel": True}
-#: Below these numbers of source-point pairs the serial drivers run (on the calling thread):
+_PARALLEL = {"cache": True, "parallel": True, "fastmath": set(FAST_MATH_FLAGS), "error_model": "numpy"}
+#: Below these numbers of source-point pairs the callers run the row kernels
+#: (:func:`dipole_blocks`, :func:`prism_rows`, :func:`prism_tensor_rows`) on the calling
+#: thread, directly from Python (no second driver to compile):
 #: waking the worker threads costs tens of microseconds on an idle machine and milliseconds
 #: on a loaded one, more than the work (about 1 ns per dipole pair and 0.2 us per prism pair
 #: on one core, measured with benchmarks/bench_peers.py). Either driver gives equal results.
@@ -79,7 +80,8 @@ def dipole_block(px, py, pz, qx, qy, qz, mx, my, mz, bx, by, bz):
 @kernel
 def dipole_blocks(px, py, pz, positions, moments, bx, by, bz, first, last):
     """:func:`dipole_block` of every dipole on the blocks ``first`` to ``last - 1`` of
-    :data:`DIPOLE_BLOCK` points (the dipoles stream past a block's outputs, kept in L1)."""
+    :data:`DIPOLE_BLOCK` points (the dipoles stream past a block's outputs, kept in L1); the
+    serial path (called from Python on all blocks) and the body of :func:`dipole_sum`."""
     n = px.size
     for c in range(first, last):
         lo = c * DIPOLE_BLOCK
@@ -101,12 +103,6 @@ def dipole_sum(px, py, pz, positions, moments, bx, by, bz):
     """
     for c in prange((px.size + DIPOLE_BLOCK - 1) // DIPOLE_BLOCK):
         dipole_blocks(px, py, pz, positions, moments, bx, by, bz, c, c + 1)
-
-
-@njit(**_SERIAL)
-def dipole_sum_serial(px, py, pz, positions, moments, bx, by, bz):
-    """:func:`dipole_sum` on the calling thread (small calls: no thread wake-up)."""
-    dipole_blocks(px, py, pz, positions, moments, bx, by, bz, 0, (px.size + DIPOLE_BLOCK - 1) // DIPOLE_BLOCK)
 
 
 # -------------------------------------------------------------------------- prisms
@@ -260,27 +256,23 @@ def prism_point_sum(x, y, z, bounds, magnetization, mu0_4pi, mu0):
     return bx, by, bz
 
 
+@kernel
+def prism_rows(points, bounds, magnetization, mu0_4pi, mu0, out, first, last):
+    """``out[p] +=`` :func:`prism_point_sum` at the NED ``points[p]``, p in [first, last)."""
+    for p in range(first, last):
+        q = points[p]
+        bx, by, bz = prism_point_sum(q[0], q[1], q[2], bounds, magnetization, mu0_4pi, mu0)
+        out[p, 0] += bx
+        out[p, 1] += by
+        out[p, 2] += bz
+
+
 @njit(**_PARALLEL)
 def prism_sum(points, bounds, magnetization, mu0_4pi, mu0, out):
-    """``out += sum over prisms`` (:func:`prism_point_sum`), parallel over the (n, 3) NED
+    """``out += sum over prisms`` (:func:`prism_rows`), parallel over the (n, 3) NED
     ``points``; ``out`` (n, 3)."""
     for p in prange(points.shape[0]):
-        q = points[p]
-        bx, by, bz = prism_point_sum(q[0], q[1], q[2], bounds, magnetization, mu0_4pi, mu0)
-        out[p, 0] += bx
-        out[p, 1] += by
-        out[p, 2] += bz
-
-
-@njit(**_SERIAL)
-def prism_sum_serial(points, bounds, magnetization, mu0_4pi, mu0, out):
-    """:func:`prism_sum` on the calling thread (small calls: no thread wake-up)."""
-    for p in range(points.shape[0]):
-        q = points[p]
-        bx, by, bz = prism_point_sum(q[0], q[1], q[2], bounds, magnetization, mu0_4pi, mu0)
-        out[p, 0] += bx
-        out[p, 1] += by
-        out[p, 2] += bz
+        prism_rows(points, bounds, magnetization, mu0_4pi, mu0, out, p, p + 1)
 
 
 @kernel
@@ -305,9 +297,3 @@ def prism_tensor_points(points, bound, out):
     """:func:`prism_tensor_rows` of all (n, 3) ``points`` into ``out`` (n, 3, 3), in parallel."""
     for p in prange(points.shape[0]):
         prism_tensor_rows(points, bound, out, p, p + 1)
-
-
-@njit(**_SERIAL)
-def prism_tensor_points_serial(points, bound, out):
-    """:func:`prism_tensor_points` on the calling thread."""
-    prism_tensor_rows(points, bound, out, 0, points.shape[0])
