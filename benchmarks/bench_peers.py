@@ -20,7 +20,9 @@ threads of both; each case is timed with every thread count of ``--threads`` (de
 Both are compiled (warm) before timing; the repeats interleave the two libraries (asvsim,
 harmonica, asvsim, ...) and the table gives the best time of each and the median of the
 per-repeat ratios ``harmonica time / asvsim time`` (> 1: asvsim faster) with its range, so a
-slow spell of a shared machine does not favour either. ``max rel diff`` is
+slow spell of a shared machine does not favour either, and the ratio of the best times
+(``best``; the least disturbed estimate on a loaded machine). Small calls are repeated within
+a round (:data:`MIN_ROUND_S`). ``max rel diff`` is
 ``max |B_asvsim - B_harmonica| / max |B_harmonica|``. The load average is printed. ``--compile``
 also measures the cold compile time of asvsim's kernels (a subprocess with an empty
 ``NUMBA_CACHE_DIR``; later runs load them from numba's cache) beside harmonica's (it does not
@@ -74,6 +76,7 @@ class Row:
     ratio_median: float
     ratio_min: float
     ratio_max: float
+    ratio_best: float
     max_rel_diff: float
     peer: str
 
@@ -143,6 +146,7 @@ def compare(ours: Callable[[], np.ndarray], peer: Callable[[], np.ndarray], repe
         "ratio_median": statistics.median(ratios),
         "ratio_min": min(ratios),
         "ratio_max": max(ratios),
+        "ratio_best": min(tb) / min(ta),
         "max_rel_diff": diff,
     }
 
@@ -275,7 +279,7 @@ def compile_times() -> dict[str, float]:
 def print_table(rows: list[Row]) -> None:
     head = (
         f"{'group':8} {'case':28} {'survey':8} {'thr':>3} {'asvsim s':>9} {'peer s':>9} "
-        f"{'ratio':>6} {'(min-max)':>14} {'max rel diff':>12}  peer"
+        f"{'ratio':>6} {'(min-max)':>14} {'best':>6} {'max rel diff':>12}  peer"
     )
     print(head)
     print("-" * len(head))
@@ -283,7 +287,7 @@ def print_table(rows: list[Row]) -> None:
         span = f"({r.ratio_min:.2f}-{r.ratio_max:.2f})"
         print(
             f"{r.group:8} {r.case:28} {r.survey:8} {r.threads:3d} {r.asvsim_s:9.2e} {r.peer_s:9.2e} "
-            f"{r.ratio_median:6.2f} {span:>14} {r.max_rel_diff:12.1e}  {r.peer}"
+            f"{r.ratio_median:6.2f} {span:>14} {r.ratio_best:6.2f} {r.max_rel_diff:12.1e}  {r.peer}"
         )
 
 
@@ -308,7 +312,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.only or sorted(GROUPS):
         rows += GROUPS[name](args)
     print_table(rows)
-    print("ratio = peer time / asvsim time, median of interleaved rounds (> 1: asvsim faster)")
+    print(
+        "ratio = peer time / asvsim time, median of interleaved rounds (> 1: asvsim faster); "
+        "best = peer best time / asvsim best time"
+    )
     if args.compile:
         ct = compile_times()
         print("cold first-call times (s; asvsim: empty numba cache, compiled once then cached):")
