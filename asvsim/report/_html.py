@@ -16,7 +16,7 @@ BOLD = re.compile(r"\*\*(.+?)\*\*")
 STYLE = (
     "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
     "table{border-collapse:collapse;margin:0.5em 0}td,th{border:1px solid #bbb;padding:2px 6px;"
-    "font-size:13px}img{max-width:100%}blockquote{color:#a40}"
+    "font-size:13px}img{max-width:min(100%,900px)}blockquote{color:#a40}"
     "details{border:1px solid #ddd;padding:0.3em 0.8em;margin:0.4em 0}"
     "summary{cursor:pointer;font-weight:bold}"
 )
