@@ -112,3 +112,9 @@ def caller_stacklevel() -> int:
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     return level
+
+
+# --- survey processing (#15: lines, crossovers, levelling, quality control) ---
+class LevellingError(AsvsimError):
+    """A levelling or quality-control request cannot be met (unknown model, missing heading or
+    time for the model, arrays of mismatched lengths)."""

@@ -1,0 +1,367 @@
+"""Crossover levelling: a least-squares correction per file or per line from the crossovers.
+
+Every sample belongs to a unit u (a file, or a line) and gets the correction
+``c_u(s) = sum_j p_uj phi_j(s)``; the levelled value is ``F - c_u(s)``. At a crossover of the
+samples s_a (unit a) and s_b (unit b) the levelled values should agree:
+
+    c_a(s_a) - c_b(s_b) = F(s_a) - F(s_b) = d          (one equation per crossover)
+
+The models, as GMT x2sys_solve's (Wessel 2010, "Tools for analyzing intersecting tracks: the
+x2sys package", Computers & Geosciences 36, 348-354):
+
+=========== ========= ============================================================ ===========
+model       unit      phi(s)                                                       x2sys_solve
+=========== ========= ============================================================ ===========
+``files``   file      1                                                            -Ec
+``lines``   line      1                                                            -Ec per line
+``drift``   file      1, tau = (t - t_mid) / (t_half)  (time scaled to [-1, 1])     -Ed
+``heading`` file      1, cos H, sin H, cos 2H, sin 2H  (H the heading, yaw)          -Eh
+=========== ========= ============================================================ ===========
+
+The coefficients are the weighted least-squares solution with
+
+* the **gauge** fixed: the constant terms have zero mean over each connected group of units
+  (units joined by crossovers); levelling cannot see the common level of the survey, which
+  stays that of the inputs;
+* a **ridge** prior (coefficient / prior std, ``PRIOR_STD_NT``) on every coefficient, so a
+  unit with few crossovers (or a heading harmonic its headings cannot separate, e.g. sin 2H on
+  lines at 0, 90, 180 and 270 degrees) is well posed and stays near zero;
+* **robust** reweighting: crossovers whose residual exceeds ``OUTLIER_SIGMA`` robust standard
+  deviations (1.4826 MAD) are dropped and the system solved again (``ROBUST_PASSES`` times).
+
+Samples of a per-line model that lie on no line (turns) get the correction interpolated in
+time between the lines of their file. :func:`level_survey` runs the chain (segmentation,
+crossovers, levelling, optional decorrugation) and reports the crossover statistics after
+each step; :func:`level` is the least-squares step alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from asvsim.errors import LevellingError
+from asvsim.processing.crossovers import Crossovers, find_crossovers
+
+#: The levelling models (module doc) and "none".
+MODELS = ("files", "lines", "drift", "heading")
+LEVELS = ("none", *MODELS)
+#: Prior standard deviation of each coefficient (nT): weak against crossover noise of a nT,
+#: strong enough to pin what no crossover sees. Constants: any plausible calibration offset;
+#: drift over a file and heading harmonics: tens of nT at most for a calibrated fluxgate.
+PRIOR_STD_NT = {"constant": 1000.0, "drift": 100.0, "harmonic": 50.0}
+#: Robust reweighting: residual cut (robust standard deviations) and number of passes.
+OUTLIER_SIGMA = 4.0
+ROBUST_PASSES = 2
+#: Robust standard deviation of a normal sample: 1.4826 x median absolute deviation.
+MAD_TO_STD = 1.4826
+#: Weight of the gauge rows relative to the data (a soft equality constraint).
+GAUGE_WEIGHT = 1e6
+
+
+def robust_std(x: ArrayLike) -> float:
+    """``MAD_TO_STD`` x median absolute deviation from the median (0 for no values)."""
+    x = np.asarray(x, float)
+    if x.size == 0:
+        return 0.0
+    return float(MAD_TO_STD * np.median(np.abs(x - np.median(x))))
+
+
+def _basis(model: str, time_s: NDArray | None, heading_deg: NDArray | None, unit: NDArray) -> tuple:
+    """(n, P) basis of each sample and the prior std of each column."""
+    n = len(unit)
+    one = np.ones((n, 1))
+    if model in ("files", "lines"):
+        return one, [PRIOR_STD_NT["constant"]]
+    if model == "drift":
+        if time_s is None:
+            raise LevellingError("the drift model needs time_s")
+        tau = np.zeros(n)
+        for u in np.unique(unit[unit >= 0]):
+            m = unit == u
+            lo, hi = time_s[m].min(), time_s[m].max()
+            half = 0.5 * (hi - lo)
+            tau[m] = (time_s[m] - 0.5 * (lo + hi)) / half if half > 0 else 0.0
+        return np.column_stack([one, tau]), [PRIOR_STD_NT["constant"], PRIOR_STD_NT["drift"]]
+    if heading_deg is None:
+        raise LevellingError("the heading model needs a heading (yaw_deg or the course over ground)")
+    h = np.deg2rad(heading_deg)
+    cols = [one[:, 0], np.cos(h), np.sin(h), np.cos(2 * h), np.sin(2 * h)]
+    return np.column_stack(cols), [PRIOR_STD_NT["constant"]] + [PRIOR_STD_NT["harmonic"]] * 4
+
+
+def _components(n_units: int, ua: NDArray, ub: NDArray) -> NDArray:
+    parent = np.arange(n_units)
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for a, b in zip(ua, ub, strict=False):
+        ra, rb = find(int(a)), find(int(b))
+        if ra != rb:
+            parent[rb] = ra
+    return np.array([find(i) for i in range(n_units)])
+
+
+@dataclass
+class Levelling:
+    """A solved levelling.
+
+    Attributes
+    ----------
+    model : one of :data:`MODELS`.
+    unit : "file" or "line".
+    unit_ids : (U,) the file indices or line ids of the coefficients' rows.
+    coefficients_nT : (U, P) coefficients (nT) of each unit's basis (module doc).
+    correction_nT : (n,) per-sample correction; levelled = values - correction.
+    crossovers_used : (m,) bool, the crossovers kept by the robust passes.
+    before, after : crossover statistics (:meth:`Crossovers.statistics`) before and after.
+    """
+
+    model: str
+    unit: str
+    unit_ids: NDArray
+    coefficients_nT: NDArray
+    correction_nT: NDArray
+    crossovers_used: NDArray
+    before: dict
+    after: dict
+
+    @property
+    def rms_before_nT(self) -> float:
+        return self.before["rms_nT"]
+
+    @property
+    def rms_after_nT(self) -> float:
+        return self.after["rms_nT"]
+
+    def to_dict(self) -> dict:
+        """JSON-safe summary (what levelling.json records for this step)."""
+        names = {
+            "files": ["constant_nT"],
+            "lines": ["constant_nT"],
+            "drift": ["constant_nT", "drift_nT"],
+            "heading": ["constant_nT", "cos_h_nT", "sin_h_nT", "cos_2h_nT", "sin_2h_nT"],
+        }[self.model]
+        return {
+            "model": self.model,
+            "unit": self.unit,
+            "terms": names,
+            "coefficients": [
+                {self.unit: int(u), **{k: float(v) for k, v in zip(names, row, strict=False)}}
+                for u, row in zip(self.unit_ids, self.coefficients_nT, strict=False)
+            ],
+            "crossovers_used": int(self.crossovers_used.sum()),
+            "before": self.before,
+            "after": self.after,
+        }
+
+
+def level(
+    values: ArrayLike,
+    crossovers: Crossovers,
+    model: str,
+    file_index: ArrayLike,
+    line_id: ArrayLike | None = None,
+    time_s: ArrayLike | None = None,
+    heading_deg: ArrayLike | None = None,
+) -> Levelling:
+    """Solve one levelling model from the crossovers (module doc).
+
+    Parameters
+    ----------
+    values : (n,) the quantity levelled (F_nT or an anomaly, nT), merged samples in time order
+        within each file.
+    crossovers : Crossovers found on these samples (:func:`find_crossovers`).
+    model : {"files", "lines", "drift", "heading"}
+    file_index : (n,) file of each sample (0..K-1).
+    line_id : (n,) line id (-1 on turns); needed by "lines".
+    time_s : (n,) sample time (s), needed by "drift" (and for the turns of "lines").
+    heading_deg : (n,) heading, clockwise from north (degrees), needed by "heading".
+
+    Returns
+    -------
+    Levelling
+    """
+    if model not in MODELS:
+        raise LevellingError(f"levelling model {model!r} unknown; allowed: {', '.join(MODELS)}")
+    v = np.asarray(values, float)
+    n = v.size
+    f = np.asarray(file_index).astype(int)
+    lid = None if line_id is None else np.asarray(line_id).astype(int)
+    t = None if time_s is None else np.asarray(time_s, float)
+    h = None if heading_deg is None else np.asarray(heading_deg, float)
+    for name, a in (("file_index", f), ("line_id", lid), ("time_s", t), ("heading_deg", h)):
+        if a is not None and a.shape != (n,):
+            raise LevellingError(f"{name} must have one value per sample ({n}), got shape {a.shape}")
+    if model == "lines" and lid is None:
+        raise LevellingError("the lines model needs line_id")
+    unit_name = "line" if model == "lines" else "file"
+    unit = lid if model == "lines" else f
+    ids = np.unique(unit[unit >= 0])
+    row_of = {int(u): k for k, u in enumerate(ids)}
+    phi, prior = _basis(model, t, h, unit)
+    P, U = phi.shape[1], ids.size
+    before = crossovers.statistics(v)
+    coef = np.zeros((U, P))
+    used = np.ones(crossovers.count, bool)
+    if crossovers.count:
+        ia, ib = crossovers.index_a, crossovers.index_b
+        na, nb = np.round(ia).astype(int).clip(0, n - 1), np.round(ib).astype(int).clip(0, n - 1)
+        ua = np.array([row_of[int(u)] for u in unit[na]])
+        ub = np.array([row_of[int(u)] for u in unit[nb]])
+        pa, pb = phi[na], phi[nb]
+        d = crossovers.differences(v)
+        A = np.zeros((crossovers.count, U * P))
+        rows = np.arange(crossovers.count)
+        for j in range(P):
+            np.add.at(A, (rows, ua * P + j), pa[:, j])
+            np.add.at(A, (rows, ub * P + j), -pb[:, j])
+        comp = _components(U, ua, ub)
+        gauge = np.zeros((np.unique(comp).size, U * P))
+        for k, c in enumerate(np.unique(comp)):
+            gauge[k, np.flatnonzero(comp == c) * P] = 1.0
+        ridge = np.diag(1.0 / np.tile(prior, U))
+        sigma = max(robust_std(d), 1e-6)
+        for _ in range(ROBUST_PASSES + 1):
+            M = np.vstack([A[used] / sigma, ridge, GAUGE_WEIGHT * gauge])
+            y = np.concatenate([d[used] / sigma, np.zeros(U * P + gauge.shape[0])])
+            x = np.linalg.lstsq(M, y, rcond=None)[0]
+            res = d - A @ x
+            sigma = max(robust_std(res[used]), 1e-6)
+            new_used = np.abs(res - np.median(res[used])) <= OUTLIER_SIGMA * sigma
+            if np.array_equal(new_used, used):
+                break
+            used = new_used
+        coef = x.reshape(U, P)
+    corr = np.zeros(n)
+    on = unit >= 0
+    if U:
+        rows_s = np.array([row_of[int(u)] for u in unit[on]], int)
+        corr[on] = np.sum(phi[on] * coef[rows_s], axis=1)
+    if model == "lines" and (~on).any():
+        corr = _fill_turns(corr, on, f, t)
+    after = crossovers.statistics(v - corr)
+    return Levelling(model, unit_name, ids, coef, corr, used, before, after)
+
+
+def _fill_turns(corr: NDArray, on: NDArray, file_index: NDArray, time_s: NDArray | None) -> NDArray:
+    """Corrections of samples on no line: linear in time (or sample order) between the lines of
+    their file, constant beyond the first and last line."""
+    out = corr.copy()
+    x = np.arange(corr.size, dtype=float) if time_s is None else time_s
+    for k in np.unique(file_index):
+        m = file_index == k
+        known = m & on
+        if known.any():
+            out[m & ~on] = np.interp(x[m & ~on], x[known], corr[known])
+    return out
+
+
+@dataclass
+class LevellingReport:
+    """The levelling chain's result (:func:`level_survey`).
+
+    Attributes
+    ----------
+    F_levelled_nT : (n,) the levelled values.
+    correction_nT : (n,) values - F_levelled_nT (levelling plus decorrugation).
+    lines : the segmentation columns used (line_id, is_tie, segment, course_deg).
+    crossovers : the Crossovers found.
+    steps : one record per step ("input", the model, "decorrugation"), each with the
+        crossover statistics after it (``rms_nT``, ...).
+    levelling : the Levelling of the model (None for "none").
+    decorrugation : its summary dict (None when not run).
+    """
+
+    F_levelled_nT: NDArray
+    correction_nT: NDArray
+    lines: dict
+    crossovers: Crossovers
+    steps: list = field(default_factory=list)
+    levelling: Levelling | None = None
+    decorrugation: dict | None = None
+
+    def to_dict(self) -> dict:
+        """What ``levelling.json`` holds."""
+        return {
+            "model": self.levelling.model if self.levelling else "none",
+            "crossovers": self.crossovers.count,
+            "crossover_rms_nT": [{"step": s["step"], "rms_nT": s["rms_nT"]} for s in self.steps],
+            "steps": self.steps,
+            "levelling": self.levelling.to_dict() if self.levelling else None,
+            "decorrugation": self.decorrugation,
+            "n_lines": int(np.unique(self.lines["line_id"][self.lines["line_id"] >= 0]).size),
+            "n_ties": int(np.unique(self.lines["line_id"][self.lines["is_tie"] == 1]).size),
+        }
+
+
+def level_survey(
+    xy: ArrayLike,
+    values: ArrayLike,
+    file_index: ArrayLike,
+    model: str = "heading",
+    time_s: ArrayLike | None = None,
+    heading_deg: ArrayLike | None = None,
+    lines: dict | None = None,
+    decorrugate: bool = False,
+    decorrugation_options: dict | None = None,
+) -> LevellingReport:
+    """The levelling chain on merged samples: lines, crossovers, the model, decorrugation.
+
+    Parameters
+    ----------
+    xy : (n, 2) easting_m, northing_m (UTM, metres) of the merged samples, in time order
+        within each file.
+    values : (n,) the quantity to level (nT).
+    file_index : (n,) file of each sample.
+    model : one of :data:`LEVELS`.
+    time_s, heading_deg : (n,) optional time (s) and heading (degrees from north; the course
+        over ground of the segmentation stands in when None).
+    lines : dict, optional
+        Segmentation columns (:func:`asvsim.processing.lines.segment_lines` of these samples
+        with ``group=file_index``); computed when None.
+    decorrugate : bool
+        Also run :func:`asvsim.processing.decorrugation.decorrugate` after the model.
+    decorrugation_options : dict, optional
+        Keyword arguments of :func:`~asvsim.processing.decorrugation.decorrugate`.
+
+    Returns
+    -------
+    LevellingReport
+        With ``steps`` giving the crossover statistics of the input and after each step.
+    """
+    from asvsim.processing.lines import segment_lines
+
+    if model not in LEVELS:
+        raise LevellingError(f"level {model!r} unknown; allowed: {', '.join(LEVELS)}")
+    xy = np.asarray(xy, float)
+    v = np.asarray(values, float)
+    f = np.asarray(file_index).astype(int)
+    if lines is None:
+        lines = segment_lines(xy, group=f, time_s=time_s)
+    lid = np.asarray(lines["line_id"]).astype(int)
+    if heading_deg is None:
+        heading_deg = lines["course_deg"]
+    x = find_crossovers(xy, lid)
+    steps = [{"step": "input", **dict(x.statistics(v))}]
+    corr = np.zeros(v.size)
+    lev = None
+    if model != "none":
+        lev = level(v, x, model, f, lid, time_s, heading_deg)
+        corr = lev.correction_nT.copy()
+        steps.append({"step": model, **dict(lev.after)})
+    dec = None
+    if decorrugate:
+        from asvsim.processing.decorrugation import decorrugate as _decorrugate
+
+        d = _decorrugate(xy, v - corr, lines, **(decorrugation_options or {}))
+        corr = corr + d.correction_nT
+        dec = d.to_dict()
+        steps.append({"step": "decorrugation", **dict(x.statistics(v - corr))})
+    return LevellingReport(v - corr, corr, lines, x, steps, lev, dec)
