@@ -6,8 +6,10 @@ F_ref_nT and line_id; easting_m/northing_m are recomputed from lat/lon of all fi
 drops rows whose F_nT, D_deg or I_deg is not finite, and writes into DIR:
 
 * ``map.nc``: the CF netCDF map (see docs/mapping.md);
-* ``map_metrics.json``: settings, hyperparameters, cross-validation and, with
+* ``map_metrics.json``: settings, levelling, hyperparameters, cross-validation and, with
   ``--truth-grid``, errors against the truth;
+* ``levelling.json``: the levelling model's solved corrections and the crossover statistics
+  before and after each step (docs/processing.md);
 * ``figures/track_map.png`` and ``figures/map.png``.
 
 Every input and DIR are checked before the work; everything is written into a temporary folder
@@ -25,6 +27,10 @@ from asvsim.commands import add_output_options, check_output, output_folder
 #: Gridding methods offered (the keys of ``asvsim.mapping.GRIDDERS``; kept literal so the
 #: CLI starts without importing the mapping machinery, a test checks they agree).
 METHODS = ("gp", "linear", "spline")
+#: Levelling models offered (``asvsim.processing.leveling.LEVELS``; literal for a fast start,
+#: a test checks they agree) and the default (``asvsim.mapping.workflow.DEFAULT_LEVEL``).
+LEVEL_CHOICES = ("none", "files", "lines", "drift", "heading", "heading-lines", "heading-current")
+DEFAULT_LEVEL = "heading"
 #: GP kernel families offered (``asvsim.mapping.gp.KERNELS`` plus "auto"; a test checks).
 KERNEL_CHOICES = ("auto", "se", "matern32", "matern52")
 
@@ -63,9 +69,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--no-cv", action="store_true", help="skip the cross-validation")
     p.add_argument(
-        "--no-level",
+        "--level",
+        choices=LEVEL_CHOICES,
+        default=DEFAULT_LEVEL,
+        help="levelling model solved from the crossovers of the survey lines: none; files (a constant "
+        "per file); lines (per file plus per line); drift (constant plus drift in time per file); "
+        "heading (a + b cos H + c sin H + d cos 2H + e sin 2H per file); heading-lines; "
+        "heading-current (heading plus thruster-current terms). Default "
+        f"{DEFAULT_LEVEL}, chosen by measurement (docs/processing.md)",
+    )
+    p.add_argument(
+        "--no-level", action="store_true", help="the same as --level none (kept for older scripts)"
+    )
+    p.add_argument(
+        "--decorrugate",
         action="store_true",
-        help="do not level merged files against each other at their crossovers",
+        help="after the levelling, remove line-parallel stripes (directional cosine x Butterworth "
+        "filter, cut-off 4 line spacings; docs/processing.md)",
+    )
+    p.add_argument(
+        "--keep-unchecked",
+        action="store_true",
+        help="also map the lines no crossover reaches (left out by default: their levelling is unchecked)",
     )
     p.add_argument(
         "--kernel",
@@ -111,7 +136,9 @@ def run(args: argparse.Namespace) -> int:
         args.csv,
         method=args.method,
         resolution_m=args.resolution_m,
-        level="none" if args.no_level else "files",
+        level="none" if args.no_level else args.level,
+        decorrugate=args.decorrugate,
+        drop_unchecked=not args.keep_unchecked,
         heading_model=args.method == "gp" and not args.no_heading_model,
         kernel=args.kernel,
         mask_distance_m=args.mask_distance_m,
@@ -137,8 +164,12 @@ def _summary(m: dict, out: Path) -> None:
             f"noise {g['noise_std_nT']:.2f} nT ({g['scheme']})"
         )
     print(line)
+    lev = m.get("leveling") or {}
+    if lev.get("steps"):
+        steps = ", ".join(f"{st['step']} {st['rms_nT']:.2f} nT" for st in lev["steps"])
+        print(f"crossovers: {lev['crossovers']}, RMS after each step: {steps}")
     if "truth" in m and "F_nT" in m["truth"]:
         t = m["truth"]["F_nT"]
         cov = f", 95 % coverage {t['coverage_95']:.3f}" if "coverage_95" in t else ""
         print(f"F against truth in the mask: RMSE {t['rmse_nT']:.3f} nT, max {t['max_abs_nT']:.3f} nT{cov}")
-    print(f"wrote {out / 'map.nc'}, {out / 'map_metrics.json'}, {out / 'figures'}")
+    print(f"wrote {out / 'map.nc'}, {out / 'map_metrics.json'}, {out / 'levelling.json'}, {out / 'figures'}")

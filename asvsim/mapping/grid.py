@@ -15,6 +15,8 @@ from scipy.spatial import cKDTree
 
 from asvsim.errors import MappingError
 from asvsim.frames import wrap_angle
+from asvsim.processing.lines import smooth_within_groups as _smooth_within_groups
+from asvsim.processing.lines import smoothing_samples as _smoothing_samples
 
 #: Default mask distance as a multiple of the median line spacing.
 MASK_SPACING_FACTOR = 0.5
@@ -30,11 +32,7 @@ MAX_GRID_CELLS = 4_000_000
 #: segment (degrees), a position jump (multiple of the median step) that starts one too,
 #: and the shortest segment counted as a survey line (fraction of the longest one).
 COURSE_WINDOW_M = 10.0
-# positions are smoothed over a quarter of a course window of travel (at most this many
-# samples) before courses are measured; the true step is measured over SPEED_LAG samples
-MAX_SMOOTH_SAMPLES = 51
-SMOOTH_WINDOW_FRACTION = 0.25
-SPEED_LAG = 50
+# positions are smoothed before courses are measured (asvsim.processing.lines.smoothing_samples)
 TURN_THRESHOLD_DEG = 30.0
 JUMP_FACTOR = 10.0
 MIN_LINE_FRACTION = 0.2
@@ -104,41 +102,6 @@ def grid_points(easting_m: NDArray, northing_m: NDArray) -> NDArray:
 def distance_to_track(grid_xy: NDArray, track_xy: NDArray) -> NDArray:
     """Distance (metres) from each point to the nearest track sample."""
     return cKDTree(np.asarray(track_xy, float)).query(np.asarray(grid_xy, float), k=1)[0]
-
-
-def _smoothing_samples(xy: NDArray, course_window_m: float) -> int:
-    """Samples spanning ``SMOOTH_WINDOW_FRACTION`` of a course window of true travel.
-
-    The true step is the median net displacement over ``SPEED_LAG`` samples divided by the
-    lag, which fix noise cannot inflate the way it inflates sample-to-sample steps.
-    """
-    lag = min(SPEED_LAG, len(xy) - 1)
-    if lag < 1:
-        return 1
-    true_step = float(np.median(np.hypot(*(xy[lag:] - xy[:-lag]).T))) / lag
-    if true_step <= 0:
-        return 1
-    return int(np.clip(np.floor(SMOOTH_WINDOW_FRACTION * course_window_m / true_step), 1, MAX_SMOOTH_SAMPLES))
-
-
-def _smooth_within_groups(xy: NDArray, group: NDArray, samples: int) -> NDArray:
-    """Centred running mean of the positions over ``samples`` samples, within each group
-    (the window shrinks at a group's ends).
-
-    Logged positions carry independent fix noise (decimetres at 10 Hz) that dwarfs the few
-    centimetres a survey craft moves between fixes; on the raw positions the track length,
-    and with it the course window, would be mostly noise.
-    """
-    out = np.empty_like(xy)
-    half = samples // 2
-    for gid in np.unique(group):
-        idx = np.flatnonzero(group == gid)
-        p = xy[idx]
-        c = np.vstack([np.zeros((1, 2)), np.cumsum(p, axis=0)])
-        lo = np.clip(np.arange(len(p)) - half, 0, len(p))
-        hi = np.clip(np.arange(len(p)) + half + 1, 0, len(p))
-        out[idx] = (c[hi] - c[lo]) / (hi - lo)[:, None]
-    return out
 
 
 def segment_lines(

@@ -2,15 +2,18 @@
 
 Steps (docs/mapping.md): read and merge the calibrated logs (CalibratedLog objects, any table
 with the columns below, or calibrated CSV paths), drop rows whose F, D or I is not finite,
-project every position into one UTM zone (the survey centre's unless forced), level merged
-files against each other at their crossovers, segment the survey into lines, grid the anomaly
+project every position into one UTM zone (the survey centre's unless forced), level the merged
+files at the crossovers of their lines (:func:`asvsim.processing.leveling.level_survey`, the
+model chosen by ``level``; docs/processing.md), segment the survey into lines, grid the anomaly
 F - F_ref with the chosen gridder (the GP with its per-file heading-error model by default),
 and D and I with gridders of their own. :func:`make_map` returns the dataset with the fitted
 gridders and the metrics that ``map_metrics.json`` records; :func:`grid` returns the dataset.
 
 Input columns: lat_deg, lon_deg, F_nT, D_deg, I_deg; optional F_ref_nT (per-sample reference
-intensity), line_id (survey-line ids), yaw_deg (heading, for the heading-error model; without
-it the course over ground stands in).
+intensity), line_id and is_tie (survey lines and ties; segmented here when absent), yaw_deg
+(heading, for the heading-error model and the heading levelling; without it the course over
+ground stands in), time_s (for the drift levelling and turns), current_port_A and
+current_stbd_A (for the heading-current levelling).
 """
 
 from __future__ import annotations
@@ -25,14 +28,19 @@ import numpy as np
 
 from asvsim.data import Table, read_grid, read_table
 from asvsim.errors import LogFormatError, MappingError
+from asvsim.processing.leveling import LEVELS as _LEVELS
 
 REQUIRED = ("lat_deg", "lon_deg")
 VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
 #: Optional heading column (degrees) for the GP's calibration heading-error model; without
 #: it the course over ground (from the positions) stands in.
 HEADING_COLUMN = "yaw_deg"
-#: Levelling of merged files offered (none, or one offset per file from the crossovers).
-LEVELS = ("none", "files")
+#: Levelling models offered (asvsim.processing.leveling.LEVELS) and the default, chosen by the
+#: measurement on the demo's merged Jangseong survey in docs/processing.md ("Levelling").
+LEVELS = _LEVELS
+DEFAULT_LEVEL = "heading"
+#: Optional columns carried for the levelling when every input has them.
+LEVELLING_COLUMNS = ("time_s", "is_tie", "current_port_A", "current_stbd_A")
 
 
 @dataclass
@@ -92,7 +100,10 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     -------
     dict
         lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), yaw_deg (or None),
-        file_index, group, names (one per input), and n_dropped (rows dropped for non-finite values).
+        file_index, group, names (one per input), n_dropped (rows dropped for non-finite values),
+        and for the levelling time_s, is_tie, current_port_A, current_stbd_A, input_line_id (each
+        None unless every input has it). yaw_deg is returned whenever every input has it; rows
+        where it is not finite are dropped only when ``use_heading``.
     """
     if isinstance(logs, (str, os.PathLike, Table)):
         logs = [logs]
@@ -109,17 +120,19 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
         names.append(name)
     has_ref = all("F_ref_nT" in t for t in parts)
     has_line = all("line_id" in t for t in parts)
-    has_yaw = use_heading and all(HEADING_COLUMN in t for t in parts)
-    cols = ["lat_deg", "lon_deg", *VALUE_COLUMNS, "file_index"]
+    has_yaw = all(HEADING_COLUMN in t for t in parts)
+    extra = [c for c in LEVELLING_COLUMNS if all(c in t for t in parts)]
+    cols = ["lat_deg", "lon_deg", *VALUE_COLUMNS, "file_index", *extra]
     cols += (["F_ref_nT"] if has_ref else []) + (["line_id"] if has_line else [])
     cols += [HEADING_COLUMN] if has_yaw else []
     out = {c: np.concatenate([t[c] for t in parts]) for c in cols}
-    checked = [*VALUE_COLUMNS] + (["F_ref_nT"] if has_ref else []) + ([HEADING_COLUMN] if has_yaw else [])
+    use_yaw = use_heading and has_yaw
+    checked = [*VALUE_COLUMNS] + (["F_ref_nT"] if has_ref else []) + ([HEADING_COLUMN] if use_yaw else [])
     keep = np.ones(len(out["F_nT"]), bool)
     for c in checked:
         keep &= np.isfinite(out[c])
     if not keep.any():
-        if has_yaw and np.isfinite(out[HEADING_COLUMN]).sum() == 0:
+        if use_yaw and np.isfinite(out[HEADING_COLUMN]).sum() == 0:
             raise MappingError(
                 f"{', '.join(names)}: every {HEADING_COLUMN} is NaN and the GP's heading-error model "
                 "needs it; pass --no-heading-model to map without that model"
@@ -130,6 +143,10 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     res: dict[str, Any] = {c: v[keep] for c, v in out.items()}
     res.setdefault("F_ref_nT", None)
     res.setdefault(HEADING_COLUMN, None)
+    for c in LEVELLING_COLUMNS:
+        res.setdefault(c, None)
+    if has_line:
+        res["input_line_id"] = np.nan_to_num(res["line_id"], nan=-1.0).astype(int)
     # segmentation groups: the file, and the given line ids when every file has them
     group = res["file_index"].copy()
     if has_line:
@@ -140,6 +157,53 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     res["names"] = names
     res["n_dropped"] = int((~keep).sum())
     return res
+
+
+def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
+    """Level merged samples (:func:`load_samples` output, positions ``xy`` in UTM metres):
+    :func:`asvsim.processing.leveling.level_survey` on F - F_ref (or F minus its median),
+    with the given lines or a segmentation, yaw_deg (or the course over ground) as heading,
+    time_s and the thruster currents when present. Returns the LevellingReport (its
+    ``F_levelled_nT`` is of F - reference; subtract its ``correction_nT`` from F)."""
+    from asvsim.processing.leveling import level_survey
+    from asvsim.processing.lines import segment_lines
+
+    ref = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
+    f = s["file_index"].astype(int)
+    lines = segment_lines(xy, group=f, time_s=s["time_s"], is_tie=s["is_tie"])
+    if s.get("input_line_id") is not None:  # the given lines, numbered over the merged files
+        given = s["input_line_id"]
+        _u, inv = np.unique(np.column_stack([f, given]), axis=0, return_inverse=True)
+        lines["line_id"] = np.where(given >= 0, inv.ravel(), -1)
+        lines["segment"] = np.where(given >= 0, "line", "turn")
+        if s["is_tie"] is None:
+            lines["is_tie"] = np.zeros(len(f), int)
+    heading = s[HEADING_COLUMN]
+    if heading is None or not np.all(np.isfinite(heading)):
+        heading = (
+            lines["course_deg"]
+            if heading is None
+            else np.where(np.isfinite(heading), heading, lines["course_deg"])
+        )
+    cur = None
+    if s["current_port_A"] is not None and s["current_stbd_A"] is not None:
+        cur = np.column_stack([s["current_port_A"], s["current_stbd_A"]])
+    if level == "heading-current" and cur is None:
+        raise MappingError("level 'heading-current' needs current_port_A and current_stbd_A in every input")
+    if level == "drift" and s["time_s"] is None:
+        raise MappingError("level 'drift' needs time_s in every input")
+    report = level_survey(
+        xy, s["F_nT"] - ref, f, level, time_s=s["time_s"], heading_deg=heading, lines=lines,
+        currents_A=cur, decorrugate=decorrugate,
+    )  # fmt: skip
+    return report
+
+
+def _subset(s: dict, keep: Any) -> dict:
+    out = {}
+    for k, v in s.items():
+        out[k] = v[keep] if isinstance(v, np.ndarray) and v.shape[:1] == keep.shape else v
+    return out
 
 
 def _check_options(method: str, level: str, kernel: str, utm_zone: int | None) -> None:
@@ -161,7 +225,7 @@ def make_map(
     logs: Sequence[Any],
     method: str = "gp",
     resolution_m: float | None = None,
-    level: str = "files",
+    level: str = DEFAULT_LEVEL,
     heading_model: bool | None = None,
     kernel: str = "auto",
     mask_distance_m: float | None = None,
@@ -170,6 +234,8 @@ def make_map(
     cross_validation: bool = True,
     truth: Any = None,
     seed: int = 0,
+    decorrugate: bool = False,
+    drop_unchecked: bool = True,
 ) -> MapProduct:
     """Grid calibrated logs into an F/D/I map with uncertainty (see the module doc).
 
@@ -181,9 +247,13 @@ def make_map(
         Gridder (``asvsim.mapping.GRIDDERS``).
     resolution_m : float, optional
         Cell size in metres (default: about 200 cells along the longer side).
-    level : {"files", "none"}
-        ``files``: with several inputs, one offset per file from the crossovers (least
-        squares, gauge: zero mean); ``none``: no levelling.
+    level : one of :data:`LEVELS`
+        Levelling model solved from the crossovers of the survey lines
+        (:func:`asvsim.processing.leveling.level_survey`): ``none``, ``files`` (a constant per
+        file), ``lines`` (per file plus per line), ``drift`` (constant plus drift in time per
+        file), ``heading`` (a + b cos H + c sin H + d cos 2H + e sin 2H per file; the
+        default, by the measurement in docs/processing.md), ``heading-lines``,
+        ``heading-current`` (heading plus thruster-current terms).
     heading_model : bool, optional
         GP: model each file's calibration heading error (constant + two heading harmonics)
         as correlated sample error. Default: on for the GP, off (and refused) otherwise.
@@ -199,6 +269,11 @@ def make_map(
         A truth grid: the metrics then hold the errors against it.
     seed : int
         Seed of subsamples and CV folds.
+    decorrugate : bool
+        After the levelling, decorrugate (:mod:`asvsim.processing.decorrugation`).
+    drop_unchecked : bool
+        Leave out of the map the samples of lines that no crossover checks (their correction
+        is an extrapolation of their file's model; listed in the metrics).
 
     Returns
     -------
@@ -221,14 +296,18 @@ def make_map(
         truth = read_grid(truth)
     e, n, utm = georeference(s["lat_deg"], s["lon_deg"], utm_zone)
     xy = np.column_stack([e, n])
-    leveling = None
-    if len(s["names"]) > 1 and level == "files":
-        from asvsim.mapping.leveling import crossover_leveling
-
-        ref0 = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
-        track = s["file_index"].astype(int)
-        leveling = crossover_leveling(xy, s["F_nT"] - ref0, track)
-        s["F_nT"] = s["F_nT"] - leveling.offsets_nT[track]
+    report = level_samples(s, xy, level, decorrugate=decorrugate)
+    s["F_nT"] = s["F_nT"] - report.correction_nT
+    s["F_levelled_nT"] = s["F_nT"]
+    s["levelling_correction_nT"] = report.correction_nT
+    s.update({k: report.lines[k] for k in ("line_id", "is_tie", "segment")})
+    n_unchecked = 0
+    if drop_unchecked and level != "none":
+        keep = report.checked
+        if keep.any() and not keep.all():
+            n_unchecked = int((~keep).sum())
+            s = _subset(s, keep)
+            e, n, xy = e[keep], n[keep], xy[keep]
     seg = segment_lines(xy, group=s["group"])
     params: dict[str, Any] = {"rng": seed} if method in ("gp", "spline") else {}
     if method == "gp":
@@ -251,6 +330,7 @@ def make_map(
         "inputs": list(s["names"]),
         "n_samples": int(len(e)),
         "n_dropped_nonfinite": s["n_dropped"],
+        "n_dropped_unchecked_lines": n_unchecked,
         "utm": {"zone": utm.zone, "north": utm.north, "epsg": utm.crs.to_epsg()},
         "convergence_deg_centre": ds.attrs["convergence_deg"],
         "convergence_deg_range": [
@@ -258,7 +338,8 @@ def make_map(
             float(ds["grid_convergence_deg"].max()),
         ],
         "anomaly_reference": ds.attrs["anomaly_reference"],
-        "leveling": leveling.to_dict() if leveling is not None else None,
+        "leveling": report.to_dict(),
+        "crossover_rms_nT": {st["step"]: st["rms_nT"] for st in report.steps},
         "heading_error_model": (
             {"heading_source": heading_source, "per": "input file"} if heading_model else None
         ),
@@ -293,7 +374,7 @@ def grid(
     logs: Sequence[Any],
     method: str = "gp",
     resolution_m: float | None = None,
-    level: str = "files",
+    level: str = DEFAULT_LEVEL,
     heading_model: bool | None = None,
     **options: Any,
 ):
@@ -315,7 +396,7 @@ def grid(
 
 
 #: The files :func:`write_map_product` writes, relative to its folder.
-MAP_FILES = ("map.nc", "map_metrics.json", "figures/track_map.png", "figures/map.png")
+MAP_FILES = ("map.nc", "map_metrics.json", "levelling.json", "figures/track_map.png", "figures/map.png")
 
 
 def write_map_product(product: MapProduct, out_dir: str | os.PathLike) -> list:
@@ -342,6 +423,7 @@ def write_map_product(product: MapProduct, out_dir: str | os.PathLike) -> list:
     try:
         write_grid(product.dataset, tmp / "map.nc")
         write_json(tmp / "map_metrics.json", product.metrics)
+        write_json(tmp / "levelling.json", product.metrics["leveling"])
         track_map_figure(tmp / "figures" / "track_map.png", s["easting_m"], s["northing_m"], s["F_nT"])
         xy = np.column_stack([s["easting_m"], s["northing_m"]])
         map_figure(tmp / "figures" / "map.png", product.dataset, xy)

@@ -46,12 +46,14 @@ from asvsim.errors import LevellingError
 from asvsim.processing.crossovers import Crossovers, find_crossovers
 
 #: The levelling models (module doc) and "none".
-MODELS = ("files", "lines", "drift", "heading")
+MODELS = ("files", "lines", "drift", "heading", "heading-lines", "heading-current")
 LEVELS = ("none", *MODELS)
 #: Prior standard deviation of each coefficient (nT): weak against crossover noise of a nT,
 #: strong enough to pin what no crossover sees. Constants: any plausible calibration offset;
 #: drift over a file and heading harmonics: tens of nT at most for a calibrated fluxgate.
-PRIOR_STD_NT = {"constant": 1000.0, "drift": 100.0, "harmonic": 50.0}
+#: Thruster-current terms: nT per A (a calibration's current coefficients are of order 1 nT/A).
+#: Line constants on top of their file's model: a few nT (what a file's model leaves on a line).
+PRIOR_STD_NT = {"constant": 1000.0, "drift": 100.0, "harmonic": 20.0, "current": 10.0, "line": 10.0}
 #: Robust reweighting: residual cut (robust standard deviations) and number of passes.
 OUTLIER_SIGMA = 4.0
 ROBUST_PASSES = 2
@@ -69,27 +71,72 @@ def robust_std(x: ArrayLike) -> float:
     return float(MAD_TO_STD * np.median(np.abs(x - np.median(x))))
 
 
-def _basis(model: str, time_s: NDArray | None, heading_deg: NDArray | None, unit: NDArray) -> tuple:
-    """(n, P) basis of each sample and the prior std of each column."""
-    n = len(unit)
+@dataclass(frozen=True)
+class _Block:
+    """One group of coefficients: ``basis`` (n, P) times the coefficients of the sample's unit."""
+
+    unit_name: str
+    unit: NDArray
+    terms: list
+    basis: NDArray
+    prior: list
+
+
+HEADING_TERMS = ["constant_nT", "cos_h_nT", "sin_h_nT", "cos_2h_nT", "sin_2h_nT"]
+
+
+def _blocks(
+    model: str,
+    file_index: NDArray,
+    line_id: NDArray | None,
+    time_s: NDArray | None,
+    heading_deg: NDArray | None,
+    currents_A: NDArray | None,
+) -> list[_Block]:
+    """The coefficient blocks of a model (module doc)."""
+    n = file_index.size
     one = np.ones((n, 1))
-    if model in ("files", "lines"):
-        return one, [PRIOR_STD_NT["constant"]]
+    const = PRIOR_STD_NT["constant"]
+    if model == "files":
+        return [_Block("file", file_index, ["constant_nT"], one, [const])]
+    if model == "lines":
+        if line_id is None:
+            raise LevellingError("the lines model needs line_id")
+        return [
+            _Block("file", file_index, ["constant_nT"], one, [const]),
+            _Block("line", line_id, ["line_constant_nT"], one, [PRIOR_STD_NT["line"]]),
+        ]
     if model == "drift":
         if time_s is None:
             raise LevellingError("the drift model needs time_s")
         tau = np.zeros(n)
-        for u in np.unique(unit[unit >= 0]):
-            m = unit == u
+        for u in np.unique(file_index):
+            m = file_index == u
             lo, hi = time_s[m].min(), time_s[m].max()
             half = 0.5 * (hi - lo)
             tau[m] = (time_s[m] - 0.5 * (lo + hi)) / half if half > 0 else 0.0
-        return np.column_stack([one, tau]), [PRIOR_STD_NT["constant"], PRIOR_STD_NT["drift"]]
+        basis = np.column_stack([one, tau])
+        return [
+            _Block("file", file_index, ["constant_nT", "drift_nT"], basis, [const, PRIOR_STD_NT["drift"]])
+        ]
     if heading_deg is None:
         raise LevellingError("the heading model needs a heading (yaw_deg or the course over ground)")
     h = np.deg2rad(heading_deg)
     cols = [one[:, 0], np.cos(h), np.sin(h), np.cos(2 * h), np.sin(2 * h)]
-    return np.column_stack(cols), [PRIOR_STD_NT["constant"]] + [PRIOR_STD_NT["harmonic"]] * 4
+    prior = [const] + [PRIOR_STD_NT["harmonic"]] * 4
+    terms = list(HEADING_TERMS)
+    if model == "heading-current":
+        if currents_A is None:
+            raise LevellingError("the heading-current model needs thruster currents (current_*_A columns)")
+        cols += list(currents_A.T)
+        prior += [PRIOR_STD_NT["current"]] * currents_A.shape[1]
+        terms += [f"current_{j}_nT_per_A" for j in range(currents_A.shape[1])]
+    blocks = [_Block("file", file_index, terms, np.column_stack(cols), prior)]
+    if model == "heading-lines":
+        if line_id is None:
+            raise LevellingError("the heading-lines model needs line_id")
+        blocks.append(_Block("line", line_id, ["line_constant_nT"], one, [PRIOR_STD_NT["line"]]))
+    return blocks
 
 
 def _components(n_units: int, ua: NDArray, ub: NDArray) -> NDArray:
@@ -115,18 +162,15 @@ class Levelling:
     Attributes
     ----------
     model : one of :data:`MODELS`.
-    unit : "file" or "line".
-    unit_ids : (U,) the file indices or line ids of the coefficients' rows.
-    coefficients_nT : (U, P) coefficients (nT) of each unit's basis (module doc).
+    coefficients : list of dict, one per coefficient block: ``unit`` ("file" or "line"),
+        ``terms`` and ``values`` (one record per unit: its id and each term's coefficient, nT).
     correction_nT : (n,) per-sample correction; levelled = values - correction.
     crossovers_used : (m,) bool, the crossovers kept by the robust passes.
     before, after : crossover statistics (:meth:`Crossovers.statistics`) before and after.
     """
 
     model: str
-    unit: str
-    unit_ids: NDArray
-    coefficients_nT: NDArray
+    coefficients: list
     correction_nT: NDArray
     crossovers_used: NDArray
     before: dict
@@ -140,22 +184,16 @@ class Levelling:
     def rms_after_nT(self) -> float:
         return self.after["rms_nT"]
 
+    def coefficient_array(self, block: int = 0) -> NDArray:
+        """(U, P) coefficients of one block, rows in unit order."""
+        b = self.coefficients[block]
+        return np.array([[rec[t] for t in b["terms"]] for rec in b["values"]])
+
     def to_dict(self) -> dict:
         """JSON-safe summary (what levelling.json records for this step)."""
-        names = {
-            "files": ["constant_nT"],
-            "lines": ["constant_nT"],
-            "drift": ["constant_nT", "drift_nT"],
-            "heading": ["constant_nT", "cos_h_nT", "sin_h_nT", "cos_2h_nT", "sin_2h_nT"],
-        }[self.model]
         return {
             "model": self.model,
-            "unit": self.unit,
-            "terms": names,
-            "coefficients": [
-                {self.unit: int(u), **{k: float(v) for k, v in zip(names, row, strict=False)}}
-                for u, row in zip(self.unit_ids, self.coefficients_nT, strict=False)
-            ],
+            "coefficients": self.coefficients,
             "crossovers_used": int(self.crossovers_used.sum()),
             "before": self.before,
             "after": self.after,
@@ -170,6 +208,7 @@ def level(
     line_id: ArrayLike | None = None,
     time_s: ArrayLike | None = None,
     heading_deg: ArrayLike | None = None,
+    currents_A: ArrayLike | None = None,
 ) -> Levelling:
     """Solve one levelling model from the crossovers (module doc).
 
@@ -178,11 +217,12 @@ def level(
     values : (n,) the quantity levelled (F_nT or an anomaly, nT), merged samples in time order
         within each file.
     crossovers : Crossovers found on these samples (:func:`find_crossovers`).
-    model : {"files", "lines", "drift", "heading"}
+    model : one of :data:`MODELS`.
     file_index : (n,) file of each sample (0..K-1).
-    line_id : (n,) line id (-1 on turns); needed by "lines".
-    time_s : (n,) sample time (s), needed by "drift" (and for the turns of "lines").
-    heading_deg : (n,) heading, clockwise from north (degrees), needed by "heading".
+    line_id : (n,) line id (-1 on turns), needed by "lines" and "heading-lines".
+    time_s : (n,) sample time (s), needed by "drift" (and for the turns of the line models).
+    heading_deg : (n,) heading, clockwise from north (degrees), needed by the heading models.
+    currents_A : (n, q) thruster currents (A), needed by "heading-current".
 
     Returns
     -------
@@ -196,41 +236,49 @@ def level(
     lid = None if line_id is None else np.asarray(line_id).astype(int)
     t = None if time_s is None else np.asarray(time_s, float)
     h = None if heading_deg is None else np.asarray(heading_deg, float)
+    cur = None if currents_A is None else np.asarray(currents_A, float).reshape(n, -1)
     for name, a in (("file_index", f), ("line_id", lid), ("time_s", t), ("heading_deg", h)):
         if a is not None and a.shape != (n,):
             raise LevellingError(f"{name} must have one value per sample ({n}), got shape {a.shape}")
-    if model == "lines" and lid is None:
-        raise LevellingError("the lines model needs line_id")
-    unit_name = "line" if model == "lines" else "file"
-    unit = lid if model == "lines" else f
-    ids = np.unique(unit[unit >= 0])
-    row_of = {int(u): k for k, u in enumerate(ids)}
-    phi, prior = _basis(model, t, h, unit)
-    P, U = phi.shape[1], ids.size
+    blocks = _blocks(model, f, lid, t, h, cur)
+    # the sample design matrix G (n, total coefficients): correction = G @ x
+    cols, priors, layout, file_const = [], [], [], None
+    start = 0
+    for b in blocks:
+        ids = np.unique(b.unit[b.unit >= 0])
+        row = np.searchsorted(ids, b.unit)
+        P = b.basis.shape[1]
+        Gb = np.zeros((n, ids.size * P))
+        on = b.unit >= 0
+        for j in range(P):
+            Gb[np.flatnonzero(on), row[on] * P + j] = b.basis[on, j]
+        if b.unit_name == "file" and file_const is None:
+            file_const = (start, ids, P)
+        cols.append(Gb)
+        priors += list(np.tile(b.prior, ids.size))
+        layout.append((b, ids, start))
+        start += ids.size * P
+    G = np.hstack(cols)
     before = crossovers.statistics(v)
-    coef = np.zeros((U, P))
+    x = np.zeros(G.shape[1])
     used = np.ones(crossovers.count, bool)
     if crossovers.count:
-        ia, ib = crossovers.index_a, crossovers.index_b
-        na, nb = np.round(ia).astype(int).clip(0, n - 1), np.round(ib).astype(int).clip(0, n - 1)
-        ua = np.array([row_of[int(u)] for u in unit[na]])
-        ub = np.array([row_of[int(u)] for u in unit[nb]])
-        pa, pb = phi[na], phi[nb]
+        na = np.round(crossovers.index_a).astype(int).clip(0, n - 1)
+        nb = np.round(crossovers.index_b).astype(int).clip(0, n - 1)
+        A = G[na] - G[nb]
         d = crossovers.differences(v)
-        A = np.zeros((crossovers.count, U * P))
-        rows = np.arange(crossovers.count)
-        for j in range(P):
-            np.add.at(A, (rows, ua * P + j), pa[:, j])
-            np.add.at(A, (rows, ub * P + j), -pb[:, j])
-        comp = _components(U, ua, ub)
-        gauge = np.zeros((np.unique(comp).size, U * P))
+        # gauge: zero mean of the file constants over each group of files joined by crossovers
+        s0, fids, P0 = file_const
+        fa, fb = np.searchsorted(fids, f[na]), np.searchsorted(fids, f[nb])
+        comp = _components(fids.size, fa, fb)
+        gauge = np.zeros((np.unique(comp).size, G.shape[1]))
         for k, c in enumerate(np.unique(comp)):
-            gauge[k, np.flatnonzero(comp == c) * P] = 1.0
-        ridge = np.diag(1.0 / np.tile(prior, U))
+            gauge[k, s0 + np.flatnonzero(comp == c) * P0] = 1.0
+        ridge = np.diag(1.0 / np.asarray(priors))
         sigma = max(robust_std(d), 1e-6)
         for _ in range(ROBUST_PASSES + 1):
             M = np.vstack([A[used] / sigma, ridge, GAUGE_WEIGHT * gauge])
-            y = np.concatenate([d[used] / sigma, np.zeros(U * P + gauge.shape[0])])
+            y = np.concatenate([d[used] / sigma, np.zeros(ridge.shape[0] + gauge.shape[0])])
             x = np.linalg.lstsq(M, y, rcond=None)[0]
             res = d - A @ x
             sigma = max(robust_std(res[used]), 1e-6)
@@ -238,16 +286,22 @@ def level(
             if np.array_equal(new_used, used):
                 break
             used = new_used
-        coef = x.reshape(U, P)
     corr = np.zeros(n)
-    on = unit >= 0
-    if U:
-        rows_s = np.array([row_of[int(u)] for u in unit[on]], int)
-        corr[on] = np.sum(phi[on] * coef[rows_s], axis=1)
-    if model == "lines" and (~on).any():
-        corr = _fill_turns(corr, on, f, t)
+    coefficients = []
+    for (b, ids, s), Gb in zip(layout, cols, strict=True):
+        xb = x[s : s + Gb.shape[1]]
+        part = Gb @ xb
+        if b.unit_name == "line":
+            part = _fill_turns(part, b.unit >= 0, f, t)
+        corr += part
+        P = b.basis.shape[1]
+        values_b = [
+            {b.unit_name: int(u), **{term: float(xb[k * P + j]) for j, term in enumerate(b.terms)}}
+            for k, u in enumerate(ids)
+        ]
+        coefficients.append({"unit": b.unit_name, "terms": list(b.terms), "values": values_b})
     after = crossovers.statistics(v - corr)
-    return Levelling(model, unit_name, ids, coef, corr, used, before, after)
+    return Levelling(model, coefficients, corr, used, before, after)
 
 
 def _fill_turns(corr: NDArray, on: NDArray, file_index: NDArray, time_s: NDArray | None) -> NDArray:
@@ -277,6 +331,8 @@ class LevellingReport:
         crossover statistics after it (``rms_nT``, ...).
     levelling : the Levelling of the model (None for "none").
     decorrugation : its summary dict (None when not run).
+    checked : (n,) bool, False on the samples of lines that no crossover reaches (their
+        correction is their file model's extrapolation; a per-line model leaves them as they were).
     """
 
     F_levelled_nT: NDArray
@@ -286,6 +342,7 @@ class LevellingReport:
     steps: list = field(default_factory=list)
     levelling: Levelling | None = None
     decorrugation: dict | None = None
+    checked: NDArray | None = None
 
     def to_dict(self) -> dict:
         """What ``levelling.json`` holds."""
@@ -298,7 +355,13 @@ class LevellingReport:
             "decorrugation": self.decorrugation,
             "n_lines": int(np.unique(self.lines["line_id"][self.lines["line_id"] >= 0]).size),
             "n_ties": int(np.unique(self.lines["line_id"][self.lines["is_tie"] == 1]).size),
+            "unchecked_lines": self.unchecked_lines(),
         }
+
+    def unchecked_lines(self) -> list:
+        """Ids of the lines no crossover reaches."""
+        lid = np.asarray(self.lines["line_id"])
+        return sorted(int(k) for k in np.unique(lid[~self.checked]))
 
 
 def level_survey(
@@ -309,6 +372,7 @@ def level_survey(
     time_s: ArrayLike | None = None,
     heading_deg: ArrayLike | None = None,
     lines: dict | None = None,
+    currents_A: ArrayLike | None = None,
     decorrugate: bool = False,
     decorrugation_options: dict | None = None,
 ) -> LevellingReport:
@@ -323,6 +387,8 @@ def level_survey(
     model : one of :data:`LEVELS`.
     time_s, heading_deg : (n,) optional time (s) and heading (degrees from north; the course
         over ground of the segmentation stands in when None).
+    currents_A : (n, q) array, optional
+        Thruster currents (A), for the "heading-current" model.
     lines : dict, optional
         Segmentation columns (:func:`asvsim.processing.lines.segment_lines` of these samples
         with ``group=file_index``); computed when None.
@@ -353,7 +419,7 @@ def level_survey(
     corr = np.zeros(v.size)
     lev = None
     if model != "none":
-        lev = level(v, x, model, f, lid, time_s, heading_deg)
+        lev = level(v, x, model, f, lid, time_s, heading_deg, currents_A)
         corr = lev.correction_nT.copy()
         steps.append({"step": model, **dict(lev.after)})
     dec = None
@@ -364,4 +430,6 @@ def level_survey(
         corr = corr + d.correction_nT
         dec = d.to_dict()
         steps.append({"step": "decorrugation", **dict(x.statistics(v - corr))})
-    return LevellingReport(v - corr, corr, lines, x, steps, lev, dec)
+    crossed = np.unique(np.concatenate([x.line_a, x.line_b]).astype(int))
+    checked = (lid < 0) | np.isin(lid, crossed)
+    return LevellingReport(v - corr, corr, lines, x, steps, lev, dec, checked)
