@@ -171,7 +171,7 @@ def axis_difference_rad(a: ArrayLike, b: ArrayLike) -> NDArray:
     return np.minimum(d, np.pi - d)
 
 
-def _columns(data: Any) -> tuple[NDArray, dict]:
+def survey_positions(data: Any) -> tuple[NDArray, dict]:
     """(xy, columns) from a table, a dict of columns or an (n, 2) array."""
     if isinstance(data, np.ndarray) or isinstance(data, (list, tuple)):
         xy = np.asarray(data, float)
@@ -228,7 +228,7 @@ def segment_lines(
         ("line"/"turn") and ``course_deg`` (the course over ground of step 2, degrees
         clockwise from grid north, in [-180, 180)), one value per sample.
     """
-    xy, cols = _columns(data)
+    xy, cols = survey_positions(data)
     n = len(xy)
     if group is None and "file_index" in cols:
         group = cols["file_index"]
