@@ -4,8 +4,13 @@
   alternately (boustrophedon); ``turn_side`` chooses the side of the first turn. Because the
   turns alternate, the headings seen are the line heading, its reciprocal and the half circle
   the turns sweep: half of the heading circle (docs/guidance.md; calibration reports it).
+  With ``tie_spacing_m`` it then flies tie lines across the survey lines (perpendicular, at
+  that spacing), the lines that crossover levelling ties the survey lines together with.
 - :func:`racetrack`: two straights joined by half circles, flown in one sense for a number of
   laps, so every heading is seen.
+- :func:`cloverleaf`: ``legs`` straight legs through one point at equally spaced headings (4:
+  north, east, south, west), the heading test of a magnetometer installation: the field at the
+  centre is the same on every leg, so what differs between the legs is heading error.
 """
 
 from __future__ import annotations
@@ -27,7 +32,11 @@ def _polygon_chords(poly: np.ndarray, offset: float) -> list[float]:
 
 
 def lawnmower(
-    polygon_m: list, spacing_m: float, direction_rad: float, turn_side: str = "right"
+    polygon_m: list,
+    spacing_m: float,
+    direction_rad: float,
+    turn_side: str = "right",
+    tie_spacing_m: float = 0.0,
 ) -> np.ndarray:
     """Waypoints of a lawnmower survey over a simple polygon.
 
@@ -41,11 +50,15 @@ def lawnmower(
         Heading of the first line, clockwise from north.
     turn_side : {"right", "left"}
         Side of the first turn: the second line lies to starboard ("right") or port of the first.
+    tie_spacing_m : float
+        When > 0, after the survey lines, tie lines perpendicular to them at this spacing
+        (a lawnmower of the same polygon turned by 90 degrees, started at the end nearer to the
+        last survey line's end).
 
     Returns
     -------
     ndarray, shape (K, 2)
-        (north, east) of the line end points in flight order.
+        (north, east) of the line end points in flight order (survey lines, then ties).
     """
     poly = np.asarray(polygon_m, float)
     if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3:
@@ -71,7 +84,51 @@ def lawnmower(
     if len(pts) < 2:
         raise ScenarioError("[mission] polygon_m: no survey line fits inside the polygon")
     uv_pts = np.asarray(pts)
-    return uv_pts[:, :1] * along + side * uv_pts[:, 1:] * right
+    wp = uv_pts[:, :1] * along + side * uv_pts[:, 1:] * right
+    if tie_spacing_m and tie_spacing_m > 0:
+        ties = tie_lines(polygon_m, tie_spacing_m, direction_rad, wp[-1])
+        wp = np.vstack([wp, ties])
+    return wp
+
+
+def tie_lines(
+    polygon_m: list, tie_spacing_m: float, direction_rad: float, start_ne: np.ndarray
+) -> np.ndarray:
+    """Waypoints of the tie lines of a lawnmower with lines along ``direction_rad``: a lawnmower
+    of the polygon along ``direction_rad + pi/2``, flown from the end nearer ``start_ne``."""
+    best = None
+    for turn in ("right", "left"):
+        for d in (direction_rad + 0.5 * np.pi, direction_rad - 0.5 * np.pi):
+            w = lawnmower(polygon_m, tie_spacing_m, d, turn)
+            dist = float(np.hypot(*(w[0] - np.asarray(start_ne, float))))
+            if best is None or dist < best[0]:
+                best = (dist, w)
+    return best[1]
+
+
+def cloverleaf(
+    center_m: tuple[float, float], length_m: float, direction_rad: float, legs: int = 4
+) -> np.ndarray:
+    """Waypoints of a cloverleaf heading test: ``legs`` straight legs of ``length_m`` through
+    ``center_m``, at headings ``direction_rad + k 2 pi / legs`` (k = 0 .. legs-1), each from
+    its start ``c - L/2 u_k`` to its end ``c + L/2 u_k`` (``u_k`` the unit vector of heading k).
+
+    Returns
+    -------
+    ndarray, shape (2 legs, 2)
+        (north, east) of the legs' start and end points in flight order.
+    """
+    if legs < 2:
+        raise ScenarioError("[mission] legs: a cloverleaf needs at least 2 legs")
+    if length_m <= 0:
+        raise ScenarioError("[mission] length_m must be positive")
+    c = np.asarray(center_m, float)
+    pts = []
+    for k in range(legs):
+        a = direction_rad + 2.0 * np.pi * k / legs
+        u = np.array([np.cos(a), np.sin(a)])
+        pts.extend([c - 0.5 * length_m * u, c + 0.5 * length_m * u])
+    return np.asarray(pts)
 
 
 def racetrack(

@@ -12,7 +12,7 @@ import numpy as np
 
 from asvsim.errors import ScenarioError
 from asvsim.geo import LocalFrame
-from asvsim.guidance.patterns import lawnmower, racetrack
+from asvsim.guidance.patterns import cloverleaf, lawnmower, racetrack
 from asvsim.mission.equipment import navigation_params, sensor_models
 from asvsim.mission.plans import load_plan
 from asvsim.mission.schema import SCHEMA, set_dotted, validate
@@ -147,8 +147,14 @@ class Scenario:
                 raise ScenarioError(f"{self.where}: {exc}") from None
         if pattern == "lawnmower":
             return lawnmower(
-                m["polygon_m"], m["line_spacing_m"], math.radians(m["line_direction_deg"]), m["turn_side"]
+                m["polygon_m"],
+                m["line_spacing_m"],
+                math.radians(m["line_direction_deg"]),
+                m["turn_side"],
+                m["tie_spacing_m"],
             )
+        if pattern == "cloverleaf":
+            return cloverleaf(m["center_m"][0], m["length_m"], math.radians(m["direction_deg"]), m["legs"])
         return racetrack(
             m["center_m"][0],
             m["length_m"],

@@ -17,7 +17,7 @@ from asvsim.errors import ScenarioError
 from asvsim.guidance.laws import GUIDANCE_KEYS
 from asvsim.vessel.params import KNOT_MPS, KRISO, PRESETS, VesselParams
 
-PATTERNS = ("file", "lawnmower", "racetrack")
+PATTERNS = ("file", "lawnmower", "racetrack", "cloverleaf")
 TURN_SIDES = ("right", "left")
 
 
@@ -112,12 +112,18 @@ SCHEMA: dict[str, dict[str, Key]] = {
             float, 0.0, "lawnmower line heading, clockwise from north", "deg", -360, 360
         ),
         "turn_side": Key(str, "right", "side of the first lawnmower turn", choices=TURN_SIDES),
-        "center_m": Key("points", [[0.0, 0.0]], "racetrack centre [[north, east]]", "m"),
-        "length_m": Key(float, 200.0, "racetrack straight length", "m", 1, 100000),
+        "tie_spacing_m": Key(
+            float, 0.0, "lawnmower tie lines across the survey lines at this spacing (0: none)", "m", 0, 10000
+        ),
+        "center_m": Key("points", [[0.0, 0.0]], "racetrack or cloverleaf centre [[north, east]]", "m"),
+        "length_m": Key(float, 200.0, "racetrack straight or cloverleaf leg length", "m", 1, 100000),
         "width_m": Key(float, 40.0, "racetrack width (turn diameter)", "m", 1, 10000),
-        "direction_deg": Key(float, 0.0, "racetrack straight heading", "deg", -360, 360),
+        "direction_deg": Key(
+            float, 0.0, "racetrack straight or first cloverleaf leg heading", "deg", -360, 360
+        ),
         "laps": Key(int, 2, "racetrack laps", "", 1, 1000),
         "turn_points": Key(int, 6, "waypoints per racetrack half-circle", "", 2, 90),
+        "legs": Key(int, 4, "cloverleaf legs (equally spaced headings through the centre)", "", 2, 36),
     },
     "vessel": _vessel_keys(),
     "guidance": GUIDANCE_KEYS,
