@@ -17,9 +17,10 @@ corrugation grid is sampled back at the samples (bilinear), smoothed along each 
 running mean over the cut-off wavelength (levelling errors vary slowly along a line), clipped
 to ``limit_nT`` when given, and subtracted.
 
-The grid is a linear interpolation of the samples (nearest-value fill outside their hull, mirror
-padding against wrap-around) with ``CELLS_PER_SPACING`` cells per line spacing. Anomalies that
-are themselves elongated along the lines and narrower than the cut-off pass the filter too:
+The grid is a linear interpolation of the survey lines' cell means (nearest-value fill outside
+their hull, mirror padding against wrap-around) with ``CELLS_PER_SPACING`` cells per line
+spacing. Anomalies that are themselves elongated along the lines and narrower than the cut-off
+pass the filter too:
 decorrugation is an optional step, and the crossover RMS before and after it says what it did.
 """
 
@@ -155,12 +156,14 @@ def decorrugate(
     gn = np.arange(lo[1], hi[1] + cell, cell)
     E, N = np.meshgrid(ge, gn)
     on = np.asarray(lines["line_id"]) >= 0
-    # the grid of the survey lines alone: ties cross the stripes and would blur them
+    # the grid of the survey lines alone (ties cross the stripes and would blur them): the
+    # samples are averaged per cell first, then the cell means interpolated linearly
     use = on & (np.asarray(lines["is_tie"]) == 0)
-    G = griddata(xy[use], v[use], (E, N), method="linear")
+    pts, vals = _cell_means(xy[use], v[use], lo, cell)
+    G = griddata(pts, vals, (E, N), method="linear")
     miss = ~np.isfinite(G)
     if miss.any():
-        G[miss] = griddata(xy[use], v[use], (E[miss], N[miss]), method="nearest")
+        G[miss] = griddata(pts, vals, (E[miss], N[miss]), method="nearest")
     mean = G.mean()
     P = np.pad(G - mean, ((G.shape[0], G.shape[0]), (G.shape[1], G.shape[1])), mode="symmetric")
     ky = np.fft.fftfreq(P.shape[0], cell)[:, None]
@@ -181,6 +184,17 @@ def decorrugate(
     if limit_nT is not None:
         corr = np.clip(corr, -limit_nT, limit_nT)
     return Decorrugation(corr, float(line_spacing_m), float(line_direction_deg), float(window_m), float(cell))
+
+
+def _cell_means(xy: NDArray, v: NDArray, origin: NDArray, cell: float) -> tuple[NDArray, NDArray]:
+    """Mean position and value of the samples in each occupied cell of size ``cell``."""
+    ij = np.floor((xy - origin) / cell).astype(np.int64)
+    key = ij[:, 0] * (1 << 32) + ij[:, 1]
+    _u, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    inv = inv.ravel()
+    px = np.bincount(inv, xy[:, 0]) / cnt
+    py = np.bincount(inv, xy[:, 1]) / cnt
+    return np.column_stack([px, py]), np.bincount(inv, v) / cnt
 
 
 def _running_mean_along(xy: NDArray, v: NDArray, window_m: float) -> NDArray:
