@@ -236,6 +236,7 @@ def make_map(
     seed: int = 0,
     decorrugate: bool = False,
     drop_unchecked: bool = True,
+    lines_only: bool = False,
 ) -> MapProduct:
     """Grid calibrated logs into an F/D/I map with uncertainty (see the module doc).
 
@@ -274,6 +275,9 @@ def make_map(
     drop_unchecked : bool
         Leave out of the map the samples of lines that no crossover checks (their correction
         is an extrapolation of their file's model; listed in the metrics).
+    lines_only : bool
+        Map the samples on survey lines and ties only, leaving out the turns (whose heading,
+        roll and thruster load the levelling models fit least).
 
     Returns
     -------
@@ -301,13 +305,15 @@ def make_map(
     s["F_levelled_nT"] = s["F_nT"]
     s["levelling_correction_nT"] = report.correction_nT
     s.update({k: report.lines[k] for k in ("line_id", "is_tie", "segment")})
-    n_unchecked = 0
+    keep = np.ones(len(e), bool)
     if drop_unchecked and level != "none":
-        keep = report.checked
-        if keep.any() and not keep.all():
-            n_unchecked = int((~keep).sum())
-            s = _subset(s, keep)
-            e, n, xy = e[keep], n[keep], xy[keep]
+        keep &= report.checked
+    if lines_only:
+        keep &= np.asarray(report.lines["line_id"]) >= 0
+    n_left_out = int((~keep).sum()) if keep.any() else 0
+    if keep.any() and not keep.all():
+        s = _subset(s, keep)
+        e, n, xy = e[keep], n[keep], xy[keep]
     seg = segment_lines(xy, group=s["group"])
     params: dict[str, Any] = {"rng": seed} if method in ("gp", "spline") else {}
     if method == "gp":
@@ -330,7 +336,11 @@ def make_map(
         "inputs": list(s["names"]),
         "n_samples": int(len(e)),
         "n_dropped_nonfinite": s["n_dropped"],
-        "n_dropped_unchecked_lines": n_unchecked,
+        "n_left_out": {
+            "samples": n_left_out,
+            "unchecked_lines": bool(drop_unchecked and level != "none"),
+            "turns": bool(lines_only),
+        },  # fmt: skip
         "utm": {"zone": utm.zone, "north": utm.north, "epsg": utm.crs.to_epsg()},
         "convergence_deg_centre": ds.attrs["convergence_deg"],
         "convergence_deg_range": [
