@@ -53,7 +53,7 @@ LEVELS = ("none", *MODELS)
 #: drift over a file and heading harmonics: tens of nT at most for a calibrated fluxgate.
 #: Thruster-current terms: nT per A (a calibration's current coefficients are of order 1 nT/A).
 #: Line constants on top of their file's model: a few nT (what a file's model leaves on a line).
-PRIOR_STD_NT = {"constant": 1000.0, "drift": 100.0, "harmonic": 20.0, "current": 10.0, "line": 10.0}
+PRIOR_STD_NT = {"constant": 1000.0, "drift": 100.0, "harmonic": 50.0, "current": 10.0, "line": 10.0}
 #: Robust reweighting: residual cut (robust standard deviations) and number of passes.
 OUTLIER_SIGMA = 4.0
 ROBUST_PASSES = 2
