@@ -234,7 +234,7 @@ def _write_csvs(tmp_path, offsets=(3.0, -3.0)):
     paths = []
     rng = np.random.default_rng(7)
     for k, o in enumerate(offsets):
-        xy, t, h, _l, _t = _one(0.1, rng, (7.0 * k, 3.0 * k))
+        xy, t, h, _l, _t = _one(0.1, rng, (7.0 * k, 3.0 * k), step_m=1.0)
         lat, lon = utm.inverse(xy[:, 0] + 302000.0, xy[:, 1] + 3914900.0)
         F = 50000.0 + _field(xy) + o + rng.normal(0, 0.3, len(xy))
         cols = {"time_s": t, "lat_deg": lat, "lon_deg": lon, "yaw_deg": h, "F_nT": F,
@@ -246,13 +246,14 @@ def _write_csvs(tmp_path, offsets=(3.0, -3.0)):
     return paths
 
 
-def test_map_level_files_writes_levelling_json(tmp_path):
+def test_map_level_files_writes_levelling_json(tmp_path, capsys):
+    from asvsim.cli import main
+
     paths = _write_csvs(tmp_path)
     out = tmp_path / "map"
-    cmd = [sys.executable, "-m", "asvsim", "map", *paths, "--out", str(out), "--method", "linear",
-           "--level", "files", "--no-cv"]  # fmt: skip
-    res = subprocess.run(cmd, capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    cmd = ["map", *paths, "--out", str(out), "--method", "linear", "--level", "files", "--no-cv"]
+    assert main(cmd) == 0
+    assert "RMS after each step: input" in capsys.readouterr().out
     lev = json.loads((out / "levelling.json").read_text())
     assert lev["model"] == "files"
     steps = {s["step"]: s["rms_nT"] for s in lev["steps"]}
@@ -261,7 +262,9 @@ def test_map_level_files_writes_levelling_json(tmp_path):
     assert abs((c[0] - c[1]) - 6.0) < 0.2
     m = json.loads((out / "map_metrics.json").read_text())
     assert m["crossover_rms_nT"] == steps
-    bad = subprocess.run(cmd[:-3] + ["--level", "bogus"], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "asvsim", *cmd[:-3], "--level", "bogus"], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "--level" in bad.stderr
 
 
@@ -269,6 +272,7 @@ def test_cli_level_choices_agree_with_the_library():
     from asvsim.commands import map as map_cmd
     from asvsim.commands import qc as qc_cmd
     from asvsim.mapping.workflow import DEFAULT_LEVEL
+    from asvsim.processing.leveling import CHOICES
 
-    assert tuple(map_cmd.LEVEL_CHOICES) == LEVELS == tuple(qc_cmd.LEVEL_CHOICES)
+    assert tuple(map_cmd.LEVEL_CHOICES) == CHOICES == tuple(qc_cmd.LEVEL_CHOICES) == ("auto", *LEVELS)
     assert map_cmd.DEFAULT_LEVEL == DEFAULT_LEVEL == qc_cmd.DEFAULT_LEVEL

@@ -29,8 +29,8 @@ from asvsim.commands import add_output_options, check_output, output_folder
 METHODS = ("gp", "linear", "spline")
 #: Levelling models offered (``asvsim.processing.leveling.LEVELS``; literal for a fast start,
 #: a test checks they agree) and the default (``asvsim.mapping.workflow.DEFAULT_LEVEL``).
-LEVEL_CHOICES = ("none", "files", "lines", "drift", "heading", "heading-lines", "heading-current")
-DEFAULT_LEVEL = "heading"
+LEVEL_CHOICES = ("auto", "none", "files", "lines", "drift", "heading", "heading-lines", "heading-current")
+DEFAULT_LEVEL = "auto"
 #: GP kernel families offered (``asvsim.mapping.gp.KERNELS`` plus "auto"; a test checks).
 KERNEL_CHOICES = ("auto", "se", "matern32", "matern52")
 
@@ -75,8 +75,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help="levelling model solved from the crossovers of the survey lines: none; files (a constant "
         "per file); lines (per file plus per line); drift (constant plus drift in time per file); "
         "heading (a + b cos H + c sin H + d cos 2H + e sin 2H per file); heading-lines; "
-        "heading-current (heading plus thruster-current terms). Default "
-        f"{DEFAULT_LEVEL}, chosen by measurement (docs/processing.md)",
+        "heading-current (heading plus thruster-current terms); auto: heading-current when every "
+        f"input has current_port_A and current_stbd_A, else heading. Default {DEFAULT_LEVEL}, "
+        "chosen by measurement (docs/processing.md)",
     )
     p.add_argument(
         "--no-level", action="store_true", help="the same as --level none (kept for older scripts)"
@@ -86,6 +87,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="after the levelling, remove line-parallel stripes (directional cosine x Butterworth "
         "filter, cut-off 4 line spacings; docs/processing.md)",
+    )
+    p.add_argument(
+        "--keep-turns",
+        action="store_true",
+        help="also map the turns (left out by default: the levelling models fit them least)",
     )
     p.add_argument(
         "--keep-unchecked",
@@ -139,6 +145,7 @@ def run(args: argparse.Namespace) -> int:
         level="none" if args.no_level else args.level,
         decorrugate=args.decorrugate,
         drop_unchecked=not args.keep_unchecked,
+        lines_only=not args.keep_turns,
         heading_model=args.method == "gp" and not args.no_heading_model,
         kernel=args.kernel,
         mask_distance_m=args.mask_distance_m,

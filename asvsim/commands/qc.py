@@ -25,8 +25,8 @@ from asvsim.commands import add_output_options, check_output, output_folder
 
 #: Levelling models for the "after" crossover statistics (a test checks they agree with
 #: ``asvsim.processing.leveling.LEVELS``).
-LEVEL_CHOICES = ("none", "files", "lines", "drift", "heading", "heading-lines", "heading-current")
-DEFAULT_LEVEL = "heading"
+LEVEL_CHOICES = ("auto", "none", "files", "lines", "drift", "heading", "heading-lines", "heading-current")
+DEFAULT_LEVEL = "auto"
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,7 +42,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         "--level",
         choices=LEVEL_CHOICES,
         default=DEFAULT_LEVEL,
-        help=f"levelling model for the crossover statistics after levelling (default {DEFAULT_LEVEL})",
+        help="levelling model for the crossover statistics after levelling (as asvsim map --level; "
+        f"default {DEFAULT_LEVEL})",
     )
     p.add_argument(
         "--noise-tolerance-nT",
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"qc: noise {report['noise_nT']:.3f} nT (d4/16 std {report['normalised_d4_nT']:.3f} nT), "
         f"{report['spikes']['count']} spikes, {len(report['lines'])} lines, {x['count']} crossovers, "
-        f"RMS {x['rms_before_nT']:.2f} -> {x['rms_after_nT']:.2f} nT ({args.level}), "
+        f"RMS {x['rms_before_nT']:.2f} -> {x['rms_after_nT']:.2f} nT ({x['level']}), "
         f"MDA {report['minimum_detectable_anomaly_nT']:.2f} nT"
     )
     print(f"wrote {Path(args.out) / 'qc.json'}, {Path(args.out) / 'qc_flags.csv'}")

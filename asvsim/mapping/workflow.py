@@ -28,7 +28,9 @@ import numpy as np
 
 from asvsim.data import Table, read_grid, read_table
 from asvsim.errors import LogFormatError, MappingError
-from asvsim.processing.leveling import LEVELS as _LEVELS
+from asvsim.processing.leveling import CHOICES as _CHOICES
+from asvsim.processing.leveling import DEFAULT as _DEFAULT
+from asvsim.processing.leveling import choose_model
 
 REQUIRED = ("lat_deg", "lon_deg")
 VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
@@ -37,8 +39,9 @@ VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
 HEADING_COLUMN = "yaw_deg"
 #: Levelling models offered (asvsim.processing.leveling.LEVELS) and the default, chosen by the
 #: measurement on the demo's merged Jangseong survey in docs/processing.md ("Levelling").
-LEVELS = _LEVELS
-DEFAULT_LEVEL = "heading"
+#: "auto" is heading-current when every input has thruster currents, else heading.
+LEVELS = _CHOICES
+DEFAULT_LEVEL = _DEFAULT
 #: Optional columns carried for the levelling when every input has them.
 LEVELLING_COLUMNS = ("time_s", "is_tie", "current_port_A", "current_stbd_A")
 
@@ -159,6 +162,11 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     return res
 
 
+def resolve_level(level: str, s: dict) -> str:
+    """The model ``auto`` stands for on these samples (others unchanged)."""
+    return choose_model(level, s.get("current_port_A") is not None and s.get("current_stbd_A") is not None)
+
+
 def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
     """Level merged samples (:func:`load_samples` output, positions ``xy`` in UTM metres):
     :func:`asvsim.processing.leveling.level_survey` on F - F_ref (or F minus its median),
@@ -168,6 +176,7 @@ def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
     from asvsim.processing.leveling import level_survey
     from asvsim.processing.lines import segment_lines
 
+    level = resolve_level(level, s)
     ref = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
     f = s["file_index"].astype(int)
     lines = segment_lines(xy, group=f, time_s=s["time_s"], is_tie=s["is_tie"])
@@ -236,7 +245,7 @@ def make_map(
     seed: int = 0,
     decorrugate: bool = False,
     drop_unchecked: bool = True,
-    lines_only: bool = False,
+    lines_only: bool = True,
 ) -> MapProduct:
     """Grid calibrated logs into an F/D/I map with uncertainty (see the module doc).
 
@@ -252,9 +261,10 @@ def make_map(
         Levelling model solved from the crossovers of the survey lines
         (:func:`asvsim.processing.leveling.level_survey`): ``none``, ``files`` (a constant per
         file), ``lines`` (per file plus per line), ``drift`` (constant plus drift in time per
-        file), ``heading`` (a + b cos H + c sin H + d cos 2H + e sin 2H per file; the
-        default, by the measurement in docs/processing.md), ``heading-lines``,
-        ``heading-current`` (heading plus thruster-current terms).
+        file), ``heading`` (a + b cos H + c sin H + d cos 2H + e sin 2H per file),
+        ``heading-lines``, ``heading-current`` (heading plus thruster-current terms), or
+        ``auto`` (the default, by the measurement in docs/processing.md): heading-current
+        when every input has current_port_A and current_stbd_A, else heading.
     heading_model : bool, optional
         GP: model each file's calibration heading error (constant + two heading harmonics)
         as correlated sample error. Default: on for the GP, off (and refused) otherwise.
@@ -277,7 +287,8 @@ def make_map(
         is an extrapolation of their file's model; listed in the metrics).
     lines_only : bool
         Map the samples on survey lines and ties only, leaving out the turns (whose heading,
-        roll and thruster load the levelling models fit least).
+        roll and thruster load the levelling models fit least; aeromagnetic practice grids
+        the lines only). Default True (measured in docs/processing.md).
 
     Returns
     -------

@@ -48,6 +48,19 @@ from asvsim.processing.crossovers import Crossovers, find_crossovers
 #: The levelling models (module doc) and "none".
 MODELS = ("files", "lines", "drift", "heading", "heading-lines", "heading-current")
 LEVELS = ("none", *MODELS)
+#: What the commands offer: the levels and "auto" (:func:`choose_model`), their default.
+CHOICES = ("auto", *LEVELS)
+DEFAULT = "auto"
+
+
+def choose_model(level: str, has_currents: bool) -> str:
+    """The model ``auto`` stands for: heading-current with thruster currents, else heading
+    (the measurement of docs/processing.md); any other level unchanged."""
+    if level != "auto":
+        return level
+    return "heading-current" if has_currents else "heading"
+
+
 #: Prior standard deviation of each coefficient (nT): weak against crossover noise of a nT,
 #: strong enough to pin what no crossover sees. Constants: any plausible calibration offset;
 #: drift over a file and heading harmonics: tens of nT at most for a calibrated fluxgate.

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import LevellingError
-from asvsim.processing.leveling import MAD_TO_STD, level_survey, robust_std
+from asvsim.processing.leveling import MAD_TO_STD, choose_model, level_survey, robust_std
 
 #: var(d4) / sigma^2 for white noise: the sum of the squared binomial coefficients 1 4 6 4 1.
 D4_VARIANCE_FACTOR = 70.0
@@ -196,7 +196,7 @@ def minimum_detectable_anomaly_nT(noise_nT: float, crossover_rms_nT: float | Non
 
 def quality_control(
     columns: dict,
-    level: str = "heading",
+    level: str = "auto",
     noise_tolerance_nT: float = NOISE_TOLERANCE_NT,
     spike_sigma: float = SPIKE_SIGMA,
     chord_s: float = CHORD_S,
@@ -209,7 +209,7 @@ def quality_control(
         ``F_nT``, ``easting_m``, ``northing_m`` (or ``lat_deg``/``lon_deg``), optional
         ``time_s``, ``yaw_deg``, ``file_index``, ``F_ref_nT``, ``diurnal_nT``, ``line_id``/``is_tie``,
         ``current_port_A``/``current_stbd_A``.
-    level : levelling model for the "after" crossover statistics (``asvsim.processing.leveling.LEVELS``).
+    level : levelling model for the "after" crossover statistics (``asvsim.processing.leveling.CHOICES``).
     noise_tolerance_nT, spike_sigma, chord_s : float
         Line noise tolerance (on the normalised fourth difference), spike threshold, diurnal chord.
 
@@ -258,6 +258,7 @@ def quality_control(
     cur = None
     if "current_port_A" in cols and "current_stbd_A" in cols:
         cur = np.column_stack([cols["current_port_A"], cols["current_stbd_A"]])
+    level = choose_model(level, cur is not None)
     rep = level_survey(xy, F - ref, f, level, time_s=t, heading_deg=heading, lines=lines, currents_A=cur)
     x = rep.crossovers
     before, after = x.statistics(F - ref), x.statistics(rep.F_levelled_nT)
