@@ -276,3 +276,32 @@ def test_cli_level_choices_agree_with_the_library():
 
     assert tuple(map_cmd.LEVEL_CHOICES) == CHOICES == tuple(qc_cmd.LEVEL_CHOICES) == ("auto", *LEVELS)
     assert map_cmd.DEFAULT_LEVEL == DEFAULT_LEVEL == qc_cmd.DEFAULT_LEVEL
+
+
+def test_auto_picks_heading_current_only_with_thruster_currents():
+    from asvsim.mapping.workflow import resolve_level
+    from asvsim.processing.leveling import choose_model
+
+    assert choose_model("auto", True) == "heading-current"
+    assert choose_model("auto", False) == "heading"
+    assert choose_model("lines", True) == "lines"
+    with_cur = {"current_port_A": np.zeros(3), "current_stbd_A": np.zeros(3)}
+    assert resolve_level("auto", with_cur) == "heading-current"
+    assert resolve_level("auto", {"current_port_A": np.zeros(3), "current_stbd_A": None}) == "heading"
+
+
+def test_map_leaves_out_turns_and_unchecked_lines(tmp_path):
+    from asvsim.mapping.workflow import make_map
+
+    paths = _write_csvs(tmp_path)
+    kept = make_map(paths, method="linear", level="files", cross_validation=False, lines_only=False)
+    lines = make_map(paths, method="linear", level="files", cross_validation=False)
+    s = kept.samples
+    assert np.any(s["line_id"] < 0)
+    assert lines.metrics["n_samples"] == int(np.sum(s["line_id"] >= 0))
+    assert np.all(lines.samples["line_id"] >= 0)
+    assert lines.metrics["n_left_out"]["samples"] == kept.metrics["n_samples"] - lines.metrics["n_samples"]
+    # the files' injected offsets (+3, -3 nT) are the corrections, zero mean
+    c = s["levelling_correction_nT"]
+    f = s["file_index"]
+    assert abs(np.median(c[f == 0]) - 3.0) < 0.2 and abs(np.median(c[f == 1]) + 3.0) < 0.2

@@ -104,9 +104,9 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     dict
         lat_deg, lon_deg, F_nT, D_deg, I_deg, F_ref_nT (or None), yaw_deg (or None),
         file_index, group, names (one per input), n_dropped (rows dropped for non-finite values),
-        and for the levelling time_s, is_tie, current_port_A, current_stbd_A, input_line_id (each
-        None unless every input has it). yaw_deg is returned whenever every input has it; rows
-        where it is not finite are dropped only when ``use_heading``.
+        and for the levelling time_s, is_tie, current_port_A, current_stbd_A, input_line_id and
+        levelling_yaw_deg (each None unless every input has it; yaw_deg is None unless
+        ``use_heading``).
     """
     if isinstance(logs, (str, os.PathLike, Table)):
         logs = [logs]
@@ -146,6 +146,11 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     res: dict[str, Any] = {c: v[keep] for c, v in out.items()}
     res.setdefault("F_ref_nT", None)
     res.setdefault(HEADING_COLUMN, None)
+    # the levelling's heading: the yaw whenever every input has it (non-finite values stand
+    # for the course over ground there); the GP's heading-error model only when use_heading
+    res["levelling_yaw_deg"] = res[HEADING_COLUMN]
+    if not use_yaw:
+        res[HEADING_COLUMN] = None
     for c in LEVELLING_COLUMNS:
         res.setdefault(c, None)
     if has_line:
@@ -187,7 +192,7 @@ def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
         lines["segment"] = np.where(given >= 0, "line", "turn")
         if s["is_tie"] is None:
             lines["is_tie"] = np.zeros(len(f), int)
-    heading = s[HEADING_COLUMN]
+    heading = s.get("levelling_yaw_deg")
     if heading is None or not np.all(np.isfinite(heading)):
         heading = (
             lines["course_deg"]
