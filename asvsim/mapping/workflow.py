@@ -320,7 +320,7 @@ def make_map(
     s["F_nT"] = s["F_nT"] - report.correction_nT
     s["F_levelled_nT"] = s["F_nT"]
     s["levelling_correction_nT"] = report.correction_nT
-    s.update({k: report.lines[k] for k in ("line_id", "is_tie", "segment")})
+    s.update({k: report.lines[k] for k in ("line_id", "is_tie")})  # "segment" stays the gridder's
     keep = np.ones(len(e), bool)
     if drop_unchecked and level != "none":
         keep &= report.checked
