@@ -162,3 +162,38 @@ def test_cli_qc_help_and_bad_input(tmp_path):
     cmd = [sys.executable, "-m", "asvsim", "qc", str(tmp_path / "bad.csv"), "--out", str(tmp_path / "o")]
     r2 = subprocess.run([*cmd, "--spike-sigma", "-1"], capture_output=True, text=True)
     assert r2.returncode == 2 and "--spike-sigma" in r2.stderr
+
+
+@pytest.fixture(scope="module")
+def simulated_ties():
+    """A simulated 80 m x 60 m lawnmower (3 lines) with 2 tie lines, calm water, 3 kn (1.5 s)."""
+    from pathlib import Path
+
+    import asvsim
+
+    root = Path(__file__).resolve().parents[1]
+    s = asvsim.Scenario.load(root / "scenarios" / "calm_lawnmower.toml").with_overrides(
+        {
+            "mission.polygon_m": [[0.0, 0.0], [80.0, 0.0], [80.0, 60.0], [0.0, 60.0]],
+            "mission.tie_spacing_m": 40.0,
+            "mission.speed_kn": 3.0,
+        }  # fmt: skip
+    )
+    return asvsim.simulate(s)
+
+
+def test_qc_recovers_the_simulated_sensor_noise_and_finds_the_ties(simulated_ties):
+    from asvsim.sensors.magnetometer import noise_std_nT
+
+    log, truth = simulated_ties.log, simulated_ties.truth
+    m = truth.params["magnetometer"]
+    sigma = noise_std_nT(m["noise_density_nT_rtHz"], m["rate_Hz"])  # per axis, 0.67 nT here
+    # the total intensity of the raw readings: noise per axis projects onto F one to one
+    F = np.linalg.norm(np.column_stack([log["mag_x_nT"], log["mag_y_nT"], log["mag_z_nT"]]), axis=1)
+    cols = {"lat_deg": log["lat_deg"], "lon_deg": log["lon_deg"], "time_s": log["time_s"], "F_nT": F}
+    report, _flags = qc.quality_control(cols, level="none")
+    assert abs(report["noise_nT"] / sigma - 1) < 0.2
+    long_lines = [ln for ln in report["lines"] if ln["length_m"] > 45.0]
+    assert sum(ln["is_tie"] == 0 for ln in long_lines) == 3  # the survey lines (72-78 m)
+    assert sum(ln["is_tie"] == 1 for ln in long_lines) == 2  # the ties (53-55 m)
+    assert report["crossovers"]["count"] == 6
