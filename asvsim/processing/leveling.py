@@ -1,27 +1,29 @@
 """Crossover levelling: a least-squares correction per file or per line from the crossovers.
 
-Every sample belongs to a unit u (a file, or a line) and gets the correction
-``c_u(s) = sum_j p_uj phi_j(s)``; the levelled value is ``F - c_u(s)``. At a crossover of the
-samples s_a (unit a) and s_b (unit b) the levelled values should agree:
+Every sample belongs to units (its file; for the line models also its line) and gets the
+correction ``c(s) = sum_j p_j phi_j(s)`` over the coefficients of its units; the levelled value
+is ``F - c(s)``. At a crossover of the samples s_a and s_b the levelled values should agree:
 
-    c_a(s_a) - c_b(s_b) = F(s_a) - F(s_b) = d          (one equation per crossover)
+    c(s_a) - c(s_b) = F(s_a) - F(s_b) = d          (one equation per crossover)
 
-The models, as GMT x2sys_solve's (Wessel 2010, "Tools for analyzing intersecting tracks: the
+The models, after GMT x2sys_solve's (Wessel 2010, "Tools for analyzing intersecting tracks: the
 x2sys package", Computers & Geosciences 36, 348-354):
 
-=========== ========= ============================================================ ===========
-model       unit      phi(s)                                                       x2sys_solve
-=========== ========= ============================================================ ===========
-``files``   file      1                                                            -Ec
-``lines``   line      1                                                            -Ec per line
-``drift``   file      1, tau = (t - t_mid) / (t_half)  (time scaled to [-1, 1])     -Ed
-``heading`` file      1, cos H, sin H, cos 2H, sin 2H  (H the heading, yaw)          -Eh
-=========== ========= ============================================================ ===========
+=================== ============== ================================================= ===========
+model               units          phi(s)                                            x2sys_solve
+=================== ============== ================================================= ===========
+``files``           file           1                                                 -Ec
+``lines``           file + line    1 per file, 1 per line (prior ``line``)           -Ec per line
+``drift``           file           1, tau = (t - t_mid) / t_half (t in [-1, 1])      -Ed
+``heading``         file           1, cos H, sin H, cos 2H, sin 2H (H the heading)   -Eh
+``heading-lines``   file + line    the heading terms, plus 1 per line
+``heading-current`` file           the heading terms, plus one per thruster current
+=================== ============== ================================================= ===========
 
 The coefficients are the weighted least-squares solution with
 
-* the **gauge** fixed: the constant terms have zero mean over each connected group of units
-  (units joined by crossovers); levelling cannot see the common level of the survey, which
+* the **gauge** fixed: the file constants have zero mean over each connected group of files
+  (files joined by crossovers); levelling cannot see the common level of the survey, which
   stays that of the inputs;
 * a **ridge** prior (coefficient / prior std, ``PRIOR_STD_NT``) on every coefficient, so a
   unit with few crossovers (or a heading harmonic its headings cannot separate, e.g. sin 2H on
@@ -29,8 +31,8 @@ The coefficients are the weighted least-squares solution with
 * **robust** reweighting: crossovers whose residual exceeds ``OUTLIER_SIGMA`` robust standard
   deviations (1.4826 MAD) are dropped and the system solved again (``ROBUST_PASSES`` times).
 
-Samples of a per-line model that lie on no line (turns) get the correction interpolated in
-time between the lines of their file. :func:`level_survey` runs the chain (segmentation,
+Samples that lie on no line (turns) get the line terms interpolated in time between the lines
+of their file. :func:`level_survey` runs the chain (segmentation,
 crossovers, levelling, optional decorrugation) and reports the crossover statistics after
 each step; :func:`level` is the least-squares step alone.
 """

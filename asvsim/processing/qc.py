@@ -8,7 +8,7 @@ Every test and its source (docs/processing.md, "Quality control"):
   ``sigma = std(d4) / sqrt(70)``. Aeromagnetic practice (e.g. Reeves 2005, "Aeromagnetic
   Surveys", ch. 3; Geoscience Australia's specifications) quotes the *normalised* fourth
   difference ``d4 / 16`` and a tolerance on it; then ``sigma = 16 std(d4/16) / sqrt(70)``, about
-  1.91 std(d4/16). The std is robust (``MAD_TO_STD`` x median absolute deviation), so the
+  1.91 std(d4/16). The std is robust (1.4826 x median absolute deviation, ``leveling.robust_std``), so the
   anomalies and spikes do not inflate it. Each line is flagged when its normalised
   fourth-difference std exceeds ``noise_tolerance_nT``.
 * **Spikes.** A sample whose ``|d4|`` exceeds ``SPIKE_SIGMA`` robust stds of d4 and is the
@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import LevellingError
-from asvsim.processing.leveling import MAD_TO_STD, choose_model, level_survey, robust_std
+from asvsim.processing.leveling import choose_model, level_survey, robust_std
 
 #: var(d4) / sigma^2 for white noise: the sum of the squared binomial coefficients 1 4 6 4 1.
 D4_VARIANCE_FACTOR = 70.0
@@ -65,7 +65,6 @@ __all__ = [
     "heading_error_table",
     "minimum_detectable_anomaly_nT",
     "quality_control",
-    "MAD_TO_STD",
 ]
 
 
