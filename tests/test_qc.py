@@ -197,3 +197,27 @@ def test_qc_recovers_the_simulated_sensor_noise_and_finds_the_ties(simulated_tie
     assert sum(ln["is_tie"] == 0 for ln in long_lines) == 3  # the survey lines (72-78 m)
     assert sum(ln["is_tie"] == 1 for ln in long_lines) == 2  # the ties (53-55 m)
     assert report["crossovers"]["count"] == 6
+
+
+def test_a_noisy_line_is_flagged_and_only_it():
+    rng = np.random.default_rng(6)
+    xy, t, h, line, _tie = survey(6, 20.0, 120.0, (10.0, 60.0, 110.0), step_m=0.15, noise_m=0.1, rng=rng)
+    F = 50000 + 0.05 * xy[:, 0] + rng.normal(0, 0.2, len(t))
+    F[line == 2] += rng.normal(0, 3.0, int(np.sum(line == 2)))  # d4/16 std about 1.6 nT there
+    report, flags = qc.quality_control(
+        {"easting_m": xy[:, 0], "northing_m": xy[:, 1], "time_s": t, "F_nT": F}
+    )
+    flagged = [ln for ln in report["lines"] if ln["noise_flag"]]
+    assert len(flagged) == 1
+    k = flagged[0]["line_id"]
+    assert np.mean(line[flags["line_id"] == k] == 2) > 0.95
+    assert abs(flagged[0]["noise_nT"] / np.hypot(3.0, 0.2) - 1) < 0.1
+    assert np.all(flags["qc_noisy_line"] == (flags["line_id"] == k))
+
+
+def test_cli_qc_refuses_a_bad_out_before_any_work(tmp_path):
+    _survey_csv(tmp_path / "cal.csv", 0.5)
+    (tmp_path / "afile").write_text("x")
+    cmd = [sys.executable, "-m", "asvsim", "qc", str(tmp_path / "cal.csv"), "--out", str(tmp_path / "afile")]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    assert r.returncode == 2 and "is a file" in r.stderr
