@@ -140,3 +140,9 @@ class StreamError(LogFormatError):
 class BaseStationError(AsvsimError):
     """A base-station record cannot correct a survey: it does not cover the survey's times,
     its times are not on a clock the survey's can be matched to, or it holds no usable data."""
+
+
+# --- survey processing (#15: lines, crossovers, levelling, quality control) ---
+class LevellingError(AsvsimError):
+    """A levelling or quality-control request cannot be met (unknown model, missing heading or
+    time for the model, arrays of mismatched lengths)."""
