@@ -427,3 +427,14 @@ def test_unwritable_out_is_refused_before_reading(tmp_path, capsys, monkeypatch)
     assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "permission denied" in err[0] and not out.parent.exists()
+
+
+def test_import_segments_the_log_into_lines(tmp_path, capsys):
+    """The imported log carries the processing chain's line columns: the closed-form track is
+    one straight line (course constant), so every sample is on line 0 and none is a tie."""
+    paths, _ = write_streams(tmp_path, duration_s=60.0)
+    out = tmp_path / "log.csv"
+    assert main(["import", *(f"--{k}={v}" for k, v in paths.items()), "--out", str(out)]) == 0
+    assert "(1 straight lines, 0 of them ties)" in capsys.readouterr().out
+    log = SurveyLog.read_csv(out)
+    assert set(np.unique(log["line_id"])) == {0} and not np.any(log["is_tie"])

@@ -186,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
 
     from asvsim.calibration.lag import import_streams
     from asvsim.data import write_table
+    from asvsim.processing.lines import segment_lines
 
     if args.ardupilot:
         from asvsim.data.ardupilot import read_autopilot_log
@@ -217,7 +218,9 @@ def run(args: argparse.Namespace) -> int:
     table = result.log
     if boot_unix_s is not None:  # UTC of each row, for a base station's record
         table = table.with_columns({"time_unix_s": table["time_s"] + boot_unix_s})
-    table, lined = _add_line_columns(table)
+    # the survey's lines, ties and turns (docs/processing.md): line_id -1 on turns, is_tie 0/1
+    lines = segment_lines(table, time_s=table["time_s"])
+    table = table.with_columns({k: lines[k] for k in ("line_id", "is_tie")})
     write_table(out, table.columns, formats=LOG_FORMATS)
     print(f"import: {result.summary()}")
     if result.lag_estimate is not None:
@@ -226,18 +229,8 @@ def run(args: argparse.Namespace) -> int:
             f"estimated magnetometer lag {e.lag_s:.3f} s "
             f"(fit residual {e.residual_nT:.1f} nT, {e.n_samples} samples)"
         )
-    print(f"wrote {out}" + ("" if lined else " (no line_id: asvsim.processing.lines is not available)"))
+    ids = lines["line_id"]
+    n_lines = len(set(ids[ids >= 0].tolist()))
+    n_ties = len(set(ids[(ids >= 0) & (lines["is_tie"] == 1)].tolist()))
+    print(f"wrote {out} ({n_lines} straight lines, {n_ties} of them ties)")
     return 0
-
-
-def _add_line_columns(log):
-    """The log with ``line_id`` when the processing chain's line segmentation is available.
-
-    MERGE(#15): the single call site of ``asvsim.processing.lines.segment_lines``; until that
-    module exists the log is written without a line_id column.
-    """
-    try:
-        from asvsim.processing.lines import segment_lines
-    except ImportError:
-        return log, False
-    return segment_lines(log), True
