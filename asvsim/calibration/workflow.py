@@ -6,7 +6,7 @@ simulated run's ``truth.reference_ned_nT``) or computed from a core-field model 
 :func:`asvsim.field.reference_field`) at the log's mean position and the survey date.
 
 With a base station (``base_station``: IAGA-2002 or asvsim's base_station.csv) the diurnal
-variation is removed twice over (docs/diurnal.md): from the raw readings before the fit, to
+variation is removed twice over (docs/processing.md): from the raw readings before the fit, to
 first order (``m - R_nb^T dB(t)``), so the time-varying field does not bias the fitted
 distortion; and exactly from the calibrated NED vector after it (:func:`apply_calibration`).
 Every calibrated log then carries the anomaly ``anomaly_nT = F_nT - F_core`` beside F.

@@ -5,7 +5,7 @@ the calibrated ones), ``DIR/calibration.json`` (method, parameters, diagnostics,
 used), ``DIR/metrics.json`` with ``--truth`` (and truth.json beside TRUTH.csv is read for
 parameter recovery when present) and figures under ``DIR/figures/``. With ``--base-station FILE``
 (IAGA-2002 or asvsim's base_station.csv) the diurnal variation FILE records is removed
-(docs/diurnal.md); ``--start-utc ISO`` says when the log's time_s starts (for a UTC base record and
+(docs/processing.md); ``--start-utc ISO`` says when the log's time_s starts (for a UTC base record and
 the core model's date). calibrated.csv always carries ``anomaly_nT`` (F minus the core model).
 Everything is computed and validated before the first file is written; every file is written
 atomically.
@@ -67,7 +67,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--base-station",
         metavar="FILE",
         help="base-station magnetometer record (IAGA-2002, or asvsim's base_station.csv): its diurnal "
-        "variation is removed from the log (docs/diurnal.md)",
+        "variation is removed from the log (docs/processing.md)",
     )
     p.add_argument(
         "--start-utc",

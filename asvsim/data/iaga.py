@@ -1,6 +1,6 @@
 """IAGA-2002, the INTERMAGNET exchange format of geomagnetic observatory and variometer data.
 
-A file is text records of 70 characters (docs/diurnal.md has the layout):
+A file is text records of 70 characters (docs/processing.md has the layout):
 
 * 12 mandatory header records (``Format``, ``Source of Data``, ``Station Name``, ``IAGA Code``,
   ``Geodetic Latitude``, ``Geodetic Longitude``, ``Elevation``, ``Reported``, ``Sensor

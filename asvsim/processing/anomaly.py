@@ -1,4 +1,4 @@
-"""The total-field anomaly: F minus the core model at each sample (docs/diurnal.md, Anomaly).
+"""The total-field anomaly: F minus the core model at each sample (docs/processing.md, Anomaly).
 
 ``anomaly_nT = F_nT - F_ref_nT``, ``F_ref_nT = |B_core(lat, lon, alt, t)|`` with ``B_core`` of
 :func:`asvsim.field.reference_field` (``model="auto"``: the WMM release valid at the date,

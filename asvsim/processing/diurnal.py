@@ -1,4 +1,4 @@
-"""Diurnal correction from a base-station magnetometer (docs/diurnal.md).
+"""Diurnal correction from a base-station magnetometer (docs/processing.md).
 
 The external field (the solar-quiet daily variation, pulsations, storms) is uniform over a
 survey of a few km, so a fixed base station records the same variation as the vessel. Its

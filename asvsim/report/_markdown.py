@@ -292,7 +292,7 @@ def markdown(
     if proc:
         lines += ["## Diurnal correction and anomaly", ""]
         lines += [
-            "The base station's variation removed from F (dF = F_base(t) - level; docs/diurnal.md) and "
+            "The base station's variation removed from F (dF = F_base(t) - level; docs/processing.md) and "
             "the anomaly F - F_core of the core model at each sample.",
             "",
         ]
