@@ -595,6 +595,29 @@ def test_cli_map_writes_everything(tmp_path, capsys):
     assert m["gridders"]["anomaly"]["length_scale_m"] > 0
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
     assert "RMSE" in capsys.readouterr().out
+    assert (out / "figures" / "error.png").stat().st_size > 0  # drawn because a truth grid was given
+
+
+def test_error_map_is_the_map_minus_the_truth_over_the_mask():
+    from asvsim.mapping.figures import error_map
+
+    dims = ("northing_m", "easting_m")
+    f = np.full((4, 5), 50000.0)
+    f[1, 2] += 3.0
+    truth = np.full((4, 5), 49999.0)
+    mask = np.ones((4, 5), np.int8)
+    mask[0, 0], f[0, 0] = 0, 1e6  # outside the mask: neither shown nor counted
+    ds = xr.Dataset(
+        {"F_nT": (dims, f), "mask": (dims, mask)},
+        coords={"easting_m": np.arange(5.0), "northing_m": np.arange(4.0)},
+    )
+    ax = error_map(ds, truth)
+    inside = np.delete((f - truth).ravel(), 0)  # 18 cells at +1 nT, one at +4 nT
+    rmse, bias = np.sqrt(np.mean(inside**2)), np.mean(inside)
+    assert f"RMSE {rmse:.2f} nT, bias {bias:.2f} nT" in ax.get_title()
+    shown = ax.get_images()[0].get_array()
+    assert np.ma.is_masked(shown[0, 0]) or not np.isfinite(shown[0, 0])
+    assert shown[1, 2] == 4.0
 
 
 def test_cli_map_one_sample_all_nan_and_far_zone_fail_cleanly(tmp_path, capsys):

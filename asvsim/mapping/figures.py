@@ -12,7 +12,7 @@ import os
 
 import numpy as np
 import xarray as xr
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from asvsim.figure import new_figure, save_figure
 
@@ -111,23 +111,22 @@ def map_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | No
 ANOMALY_COLOUR_PERCENTILE = 99.0
 
 
-def anomaly_map(ds: xr.Dataset, track_xy: ArrayLike | None = None, ax=None):
-    """The gridded total-field anomaly ``anomaly_nT = F - F_ref`` (F minus the core model when
-    the calibrated logs carried its per-sample ``F_ref_nT``) on a diverging, zero-centred colour
-    scale, cells outside the mask left blank, the track drawn when given. Returns the Axes."""
+def _diverging(ds: xr.Dataset, values: NDArray, label: str, title: str, track_xy, ax):
+    """``values`` on the map grid on a diverging, zero-centred colour scale (range: the
+    :data:`ANOMALY_COLOUR_PERCENTILE` of |values| in the mask), cells outside the mask blank."""
     e = ds["easting_m"].values
     n = ds["northing_m"].values
     e0, n0 = np.floor(e.min()), np.floor(n.min())
     ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
     if ax is None:
         ax = new_figure(figsize=(6.5, 5.5)).add_subplot()
-    shown = np.where(ds["mask"].values.astype(bool), ds["anomaly_nT"].values, np.nan)
+    shown = np.where(ds["mask"].values.astype(bool), values, np.nan)
     finite = np.abs(shown[np.isfinite(shown)])
     lim = float(np.percentile(finite, ANOMALY_COLOUR_PERCENTILE)) if finite.size else 1.0
     im = ax.imshow(
         shown, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest"
     )
-    ax.figure.colorbar(im, ax=ax, label="anomaly (nT)")
+    ax.figure.colorbar(im, ax=ax, label=label)
     if track_xy is not None:
         t = np.asarray(track_xy, float)
         s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
@@ -135,9 +134,37 @@ def anomaly_map(ds: xr.Dataset, track_xy: ArrayLike | None = None, ax=None):
     ax.set_aspect("equal")
     ax.set_xlabel(f"easting - {e0:.0f} (m)")
     ax.set_ylabel(f"northing - {n0:.0f} (m)")
-    ref = ds["anomaly_nT"].attrs.get("long_name", "F minus the reference")
-    ax.set_title(f"anomaly ({ref}), method {ds.attrs.get('method', '?')}", fontsize=9)
+    ax.set_title(title, fontsize=9)
     return ax
+
+
+def anomaly_map(ds: xr.Dataset, track_xy: ArrayLike | None = None, ax=None):
+    """The gridded total-field anomaly ``anomaly_nT = F - F_ref`` (F minus the core model when
+    the calibrated logs carried its per-sample ``F_ref_nT``) on a diverging, zero-centred colour
+    scale, cells outside the mask left blank, the track drawn when given. Returns the Axes."""
+    ref = ds["anomaly_nT"].attrs.get("long_name", "F minus the reference")
+    title = f"anomaly ({ref}), method {ds.attrs.get('method', '?')}"
+    return _diverging(ds, ds["anomaly_nT"].values, "anomaly (nT)", title, track_xy, ax)
+
+
+def error_map(ds: xr.Dataset, truth_F_nT: ArrayLike, track_xy: ArrayLike | None = None, ax=None):
+    """The map's F error against the truth, ``F_map - F_true`` on the map grid (nT), on a
+    zero-centred diverging scale over the mask, titled with its RMSE and bias. Returns the Axes."""
+    err = ds["F_nT"].values - np.asarray(truth_F_nT, float)
+    inside = err[ds["mask"].values.astype(bool) & np.isfinite(err)]
+    rmse = float(np.sqrt(np.mean(inside**2))) if inside.size else float("nan")
+    bias = float(np.mean(inside)) if inside.size else float("nan")
+    title = (
+        f"F error against truth, method {ds.attrs.get('method', '?')}: RMSE {rmse:.2f} nT, bias {bias:.2f} nT"
+    )
+    return _diverging(ds, err, "F map - F true (nT)", title, track_xy, ax)
+
+
+def error_figure(path: str | os.PathLike, ds: xr.Dataset, truth_F_nT: ArrayLike, track_xy=None) -> None:
+    """:func:`error_map`, saved as PNG at ``path``."""
+    fig = error_map(ds, truth_F_nT, track_xy).figure
+    fig.tight_layout()
+    _save(fig, path)
 
 
 def anomaly_figure(path: str | os.PathLike, ds: xr.Dataset, track_xy: ArrayLike | None = None) -> None:

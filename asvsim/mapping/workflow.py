@@ -61,12 +61,15 @@ class MapProduct:
         cross-validation and, with a truth grid, the errors against it.
     samples : dict
         The merged samples actually gridded (easting_m, northing_m, F_nT after levelling, ...).
+    truth_F_nT : ndarray or None
+        With a truth grid: its F on the map's grid (nT, northing x easting), for the error figure.
     """
 
     dataset: Any
     gridders: dict
     metrics: dict
     samples: dict
+    truth_F_nT: Any = None
 
 
 def _as_table(item: Any, k: int) -> tuple[dict, str]:
@@ -300,7 +303,7 @@ def make_map(
     MapProduct
     """
     from asvsim.mapping.effects import heading_effects
-    from asvsim.mapping.evaluate import cross_validate, evaluate_map
+    from asvsim.mapping.evaluate import cross_validate, evaluate_map, truth_on_map_grid
     from asvsim.mapping.georef import georeference
     from asvsim.mapping.grid import course_over_ground_deg, segment_lines
     from asvsim.mapping.product import build_map
@@ -389,11 +392,13 @@ def make_map(
             gridders["anomaly"], xy, s["F_nT"] - ref, seg, spacing, np.random.default_rng(seed),
             unit="nT", effects=heading_effects(heading, s["file_index"]) if heading_model else None,
         )  # fmt: skip
+    truth_F = None
     if truth is not None:
         metrics["truth"] = evaluate_map(ds, truth, xy)
+        truth_F = truth_on_map_grid(ds, truth, "F_nT")
     metrics["total_time_s"] = time.perf_counter() - t0
     samples = {**s, "easting_m": e, "northing_m": n, "segment": seg}
-    return MapProduct(ds, gridders, metrics, samples)
+    return MapProduct(ds, gridders, metrics, samples, truth_F)
 
 
 def grid(
@@ -422,6 +427,8 @@ def grid(
 
 
 #: The files :func:`write_map_product` writes, relative to its folder.
+#: The map's F error against the truth grid, drawn when the map was made with one.
+ERROR_FIGURE = "error.png"
 MAP_FILES = ("map.nc", "map_metrics.json", "levelling.json", "figures/track_map.png", "figures/map.png")
 
 
@@ -440,7 +447,7 @@ def write_map_product(product: MapProduct, out_dir: str | os.PathLike) -> list:
 
     from asvsim.data import write_grid
     from asvsim.io import write_json
-    from asvsim.mapping.figures import map_figure, track_map_figure
+    from asvsim.mapping.figures import error_figure, map_figure, track_map_figure
 
     s = product.samples
     out = Path(out_dir)
@@ -453,9 +460,13 @@ def write_map_product(product: MapProduct, out_dir: str | os.PathLike) -> list:
         track_map_figure(tmp / "figures" / "track_map.png", s["easting_m"], s["northing_m"], s["F_nT"])
         xy = np.column_stack([s["easting_m"], s["northing_m"]])
         map_figure(tmp / "figures" / "map.png", product.dataset, xy)
+        files = list(MAP_FILES)
+        if product.truth_F_nT is not None:
+            error_figure(tmp / "figures" / ERROR_FIGURE, product.dataset, product.truth_F_nT, xy)
+            files.append(f"figures/{ERROR_FIGURE}")
         (out / "figures").mkdir(exist_ok=True)
-        for rel in MAP_FILES:
+        for rel in files:
             os.replace(tmp / rel, out / rel)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return [out / rel for rel in MAP_FILES]
+    return [out / rel for rel in files]
