@@ -69,3 +69,29 @@ def test_report_folder_moves_with_its_inputs(tmp_path):
     page = (moved / "report" / "report.html").read_text()
     assert page.count("<img") == len(links) and "<details>" in page and "<strong>gp</strong>" in page
     assert page.index("Summary") < page.index("Runs")
+
+
+def test_quality_control_section_from_a_qc_folder(tmp_path, capsys):
+    runs, maps = _tree(tmp_path)
+    q = tmp_path / "qc"
+    q.mkdir()
+    heading = {"peak_to_peak_nT": 14.8, "table": [{"heading_deg": 0, "error_nT": 3.0, "lines": 2}]}
+    crossovers = {
+        "count": 121, "rms_before_nT": 10.6, "rms_after_nT": 1.17, "noise_floor_nT": 0.8, "level": "heading",
+    }  # fmt: skip
+    rep = {
+        "noise_nT": 0.7, "normalised_d4_nT": 0.36, "spikes": {"count": 2},
+        "lines": [{"noise_flag": True}, {}], "crossovers": crossovers, "heading_error": heading,
+        "minimum_detectable_anomaly_nT": 3.2,
+    }  # fmt: skip
+    (q / "qc.json").write_text(json.dumps(rep))
+    out = tmp_path / "r"
+    assert main(["report", *map(str, runs), "--qc", str(q), "--out", str(out)]) == 0
+    md = (out / "report.md").read_text()
+    assert "| qc | 0.7 | 0.36 | 2 | 2 (1 flagged) | 121 | 10.6 | 1.17 | 0.8 | heading | - | 3.2 |" in md
+    assert "**qc: heading error** (peak to peak 14.8 nT)" in md and "| 0 | 3 | 2 |" in md
+    capsys.readouterr()
+    assert (
+        main(["report", *map(str, runs), "--qc", str(tmp_path / "runs"), "--out", str(tmp_path / "r2")]) == 2
+    )
+    assert "no qc.json" in capsys.readouterr().err and not (tmp_path / "r2").exists()

@@ -118,6 +118,7 @@ def _demo(scenarios: list, out: Path, final: Path | None = None) -> list[tuple[P
     from asvsim.errors import CalibrationError, CalibrationWarning
     from asvsim.io import write_json
     from asvsim.mapping.workflow import make_map, write_map_product
+    from asvsim.processing import qc
     from asvsim.report import write_report
 
     folders: list[tuple[Path, str]] = []
@@ -173,6 +174,18 @@ def _demo(scenarios: list, out: Path, final: Path | None = None) -> list[tuple[P
                 calibrated.append(d / "calibration" / method / "calibrated.csv")
         what = "with the base station's diurnal correction" if extra else "no base station"
         _step(f"{d.name}: calibrated with {', '.join(CAL_METHODS)} ({what})", t0)
+    # quality control of the merged survey (as `asvsim qc` writes it)
+    cols = qc.read_logs(calibrated)
+    qc_report, flags = qc.quality_control(cols)
+    qc_report["inputs"] = [str(p) for p in calibrated]
+    qc.write_qc(out / "qc", qc_report, flags, cols)
+    manifest(out / "qc", "qc")
+    x = qc_report["crossovers"]
+    _step(
+        f"qc: noise {qc_report['noise_nT']:.2f} nT, {qc_report['spikes']['count']} spikes, "
+        f"{x['count']} crossovers, RMS {x['rms_before_nT']:.2f} -> {x['rms_after_nT']:.2f} nT ({x['level']})",
+        t0,
+    )
     truth = merged_truth_grid(results, out)
     map_dirs = []
     for method in MAP_METHODS:
@@ -181,8 +194,13 @@ def _demo(scenarios: list, out: Path, final: Path | None = None) -> list[tuple[P
         write_map_product(product, md)
         manifest(md, f"map --method {method}")
         map_dirs.append(md)
-        _step(f"map ({method}) of the merged {MAP_INPUT_METHOD}-calibrated tracks", t0)
-    write_report(run_dirs, map_dirs, out / "report")
+        steps = ", ".join(f"{k} {v:.2f}" for k, v in product.metrics["crossover_rms_nT"].items())
+        _step(
+            f"map ({method}) of the merged {MAP_INPUT_METHOD}-calibrated tracks; crossover RMS [nT] by "
+            f"levelling step: {steps}",
+            t0,
+        )
+    write_report(run_dirs, map_dirs, out / "report", qc_dirs=[out / "qc"])
     manifest(out / "report", "report")
     _step("report written", t0)
     return folders

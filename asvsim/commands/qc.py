@@ -68,11 +68,7 @@ def run(args: argparse.Namespace) -> int:
     """Read, check, run the tests, write qc.json and qc_flags.csv."""
     from pathlib import Path
 
-    import numpy as np
-
-    from asvsim.data import read_table, write_table
-    from asvsim.errors import LevellingError, LogFormatError
-    from asvsim.io import write_json
+    from asvsim.errors import LevellingError
     from asvsim.processing import qc
 
     for opt in ("noise_tolerance_nT", "spike_sigma", "chord_s"):
@@ -81,21 +77,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None and not (math.isfinite(v) and v > 0):
             raise LevellingError(f"{name} {v:g} must be a finite number > 0")
     check_output(args, inputs=tuple(args.csv))
-    parts = []
-    for k, path in enumerate(args.csv):
-        if Path(path).is_dir():
-            raise LogFormatError(f"{path}: is a folder, expected a calibrated CSV")
-        t = read_table(path, ("F_nT",))
-        if not (("easting_m" in t and "northing_m" in t) or ("lat_deg" in t and "lon_deg" in t)):
-            raise LogFormatError(f"{path}: missing column(s) easting_m, northing_m (or lat_deg, lon_deg)")
-        for c in ("easting_m", "northing_m", "lat_deg", "lon_deg"):
-            if c in t and not np.all(np.isfinite(t[c])):
-                row = int(np.flatnonzero(~np.isfinite(t[c]))[0]) + 2
-                raise LogFormatError(f"{path}: row {row}, column {c}: not a finite number")
-        t["file_index"] = np.full(len(t["F_nT"]), float(k))
-        parts.append(t)
-    common = set.intersection(*(set(t) for t in parts))
-    cols = {c: np.concatenate([t[c] for t in parts]) for c in parts[0] if c in common}
+    cols = qc.read_logs(args.csv)
     kw = {
         k: getattr(args, k)
         for k in ("noise_tolerance_nT", "spike_sigma", "chord_s")
@@ -103,13 +85,8 @@ def run(args: argparse.Namespace) -> int:
     }
     report, flags = qc.quality_control(cols, level=args.level, **kw)
     report["inputs"] = list(args.csv)
-    out_cols = {"file_index": cols["file_index"].astype(int)}
-    if "time_s" in cols:
-        out_cols["time_s"] = cols["time_s"]
-    out_cols.update(flags)
     with output_folder(args, inputs=tuple(args.csv)) as tmp:
-        write_json(Path(tmp) / "qc.json", report)
-        write_table(Path(tmp) / "qc_flags.csv", out_cols)
+        qc.write_qc(tmp, report, flags, cols)
     x = report["crossovers"]
     print(
         f"qc: noise {report['noise_nT']:.3f} nT (d4/16 std {report['normalised_d4_nT']:.3f} nT), "

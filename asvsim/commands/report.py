@@ -1,4 +1,5 @@
-"""``asvsim report RUN_DIR... [--map MAP_DIR]... --out DIR``: the survey report (md + html)."""
+"""``asvsim report RUN_DIR... [--map MAP_DIR]... [--qc QC_DIR]... --out DIR``: the survey report
+(md + html)."""
 
 from __future__ import annotations
 
@@ -20,18 +21,22 @@ def add_parser(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--map", action="append", default=[], metavar="MAP_DIR", help="a folder written by asvsim map"
     )
+    p.add_argument(
+        "--qc", action="append", default=[], metavar="QC_DIR", help="a folder written by asvsim qc"
+    )
     add_output_options(p)
     return p
 
 
 def run(args) -> int:
-    from asvsim.report import collect, collect_maps, write_report
+    from asvsim.report import collect, collect_maps, collect_qc, write_report
 
-    inputs = (*args.runs, *args.map)
+    inputs = (*args.runs, *args.map, *args.qc)
     check_output(args, inputs=inputs)
     collect(args.runs)  # every input error before any output
     collect_maps(args.map)
+    collect_qc(args.qc)
     with output_folder(args, inputs=inputs) as tmp:
-        write_report(args.runs, args.map, tmp)
+        write_report(args.runs, args.map, tmp, qc_dirs=args.qc)
     print(f"report: {Path(args.out) / 'report.html'}")
     return 0

@@ -300,3 +300,57 @@ def quality_control(
         "F_levelled_nT": rep.F_levelled_nT + ref,
     }
     return report, flags
+
+
+def read_logs(paths) -> dict[str, NDArray]:
+    """The calibrated CSVs at ``paths`` merged into one set of columns for
+    :func:`quality_control`: the columns every file has, and ``file_index`` (0, 1, ... per file).
+
+    Raises
+    ------
+    LogFormatError
+        One line naming the file: a folder, no F_nT, no positions (easting_m/northing_m or
+        lat_deg/lon_deg), a position that is not a finite number.
+    """
+    from pathlib import Path
+
+    from asvsim.data import read_table
+    from asvsim.errors import LogFormatError
+
+    parts = []
+    for k, path in enumerate(paths):
+        if Path(path).is_dir():
+            raise LogFormatError(f"{path}: is a folder, expected a calibrated CSV")
+        t = read_table(path, ("F_nT",))
+        if not (("easting_m" in t and "northing_m" in t) or ("lat_deg" in t and "lon_deg" in t)):
+            raise LogFormatError(f"{path}: missing column(s) easting_m, northing_m (or lat_deg, lon_deg)")
+        for c in ("easting_m", "northing_m", "lat_deg", "lon_deg"):
+            if c in t and not np.all(np.isfinite(t[c])):
+                row = int(np.flatnonzero(~np.isfinite(t[c]))[0]) + 2
+                raise LogFormatError(f"{path}: row {row}, column {c}: not a finite number")
+        t["file_index"] = np.full(len(t["F_nT"]), float(k))
+        parts.append(t)
+    common = set.intersection(*(set(t) for t in parts))
+    return {c: np.concatenate([t[c] for t in parts]) for c in parts[0] if c in common}
+
+
+#: What :func:`write_qc` writes into a QC folder.
+QC_FILES = ("qc.json", "qc_flags.csv")
+
+
+def write_qc(folder, report: dict, flags: dict, cols: dict) -> list:
+    """Write ``qc.json`` (``report``) and ``qc_flags.csv`` (per sample ``file_index``,
+    ``time_s`` when present, and the ``flags`` of :func:`quality_control`) into ``folder``."""
+    from pathlib import Path
+
+    from asvsim.data import write_table
+    from asvsim.io import write_json
+
+    out = Path(folder)
+    columns = {"file_index": np.asarray(cols["file_index"]).astype(int)}
+    if "time_s" in cols:
+        columns["time_s"] = cols["time_s"]
+    columns.update(flags)
+    write_json(out / QC_FILES[0], report)
+    write_table(out / QC_FILES[1], columns)
+    return [out / f for f in QC_FILES]

@@ -15,12 +15,12 @@ import os
 from pathlib import Path
 
 from asvsim.io import atomic_open
-from asvsim.report._collect import RunEntry, collect, collect_maps, read_json
+from asvsim.report._collect import RunEntry, collect, collect_maps, collect_qc, read_json
 from asvsim.report._html import render_html
 from asvsim.report._markdown import markdown
 
-__all__ = ["RunEntry", "anomaly_figures", "collect", "collect_maps", "markdown", "read_json", "render_html",
-           "write_report"]  # fmt: skip
+__all__ = ["RunEntry", "anomaly_figures", "collect", "collect_maps", "collect_qc", "markdown", "read_json",
+           "render_html", "write_report"]  # fmt: skip
 
 
 def anomaly_figures(maps: list[Path], fig_dir: Path) -> dict[str, Path]:
@@ -42,14 +42,18 @@ def anomaly_figures(maps: list[Path], fig_dir: Path) -> dict[str, Path]:
     return out
 
 
-def write_report(run_dirs: list, map_dirs: list, out_dir: str | os.PathLike) -> list[Path]:
+def write_report(
+    run_dirs: list, map_dirs: list, out_dir: str | os.PathLike, qc_dirs: list | None = None
+) -> list[Path]:
     """Write ``report.md`` and ``report.html`` (and the maps' anomaly figures under
-    ``figures/``) into ``out_dir``; returns the paths of the report files."""
+    ``figures/``) into ``out_dir``; returns the paths of the report files. ``qc_dirs``: folders
+    written by ``asvsim qc`` (their qc.json make the quality-control section)."""
     runs = collect(run_dirs)
     maps = collect_maps(map_dirs)
+    qc_reports = collect_qc(qc_dirs or [])
     out = Path(out_dir)
     anomaly = anomaly_figures(maps, out / "figures")
-    md, _ = markdown(runs, maps, anomaly_figures=anomaly, base_dir=out)
+    md, _ = markdown(runs, maps, anomaly_figures=anomaly, base_dir=out, qc_reports=qc_reports)
     with atomic_open(out / "report.md") as f:
         f.write(md)
     with atomic_open(out / "report.html") as f:

@@ -83,3 +83,14 @@ def collect_maps(map_dirs: list[str | os.PathLike]) -> list[Path]:
             )
         read_json(m / "map_metrics.json")  # a corrupt file is named now, not as a traceback later
     return maps
+
+
+def collect_qc(qc_dirs: list[str | os.PathLike]) -> list[tuple[str, dict]]:
+    """(folder name, qc.json) of each folder written by ``asvsim qc`` (ReportError else)."""
+    out = []
+    for d in qc_dirs:
+        p = _folder(d, "qc")
+        if not (p / "qc.json").is_file():
+            raise ReportError(f"{p}: not a QC folder (no qc.json); pass folders written by asvsim qc")
+        out.append((p.name, read_json(p / "qc.json")))
+    return out

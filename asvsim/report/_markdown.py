@@ -168,7 +168,11 @@ def _summary(runs, map_rows, anomaly_figures, base_dir, lines, figs) -> None:
             )
         text += f"; the other maps: {others}." if others else "."
         lines += [text, ""]
-        if isinstance(lev.get("crossover_rms_before_nT"), (int, float)):
+        steps = met.get("crossover_rms_nT")
+        if isinstance(steps, dict) and steps:
+            chain = " -> ".join(f"{k} {_fmt(v)}" for k, v in steps.items())
+            lines += [f"**Levelling.** Crossover RMS by step [nT]: {chain}.", ""]
+        elif isinstance(lev.get("crossover_rms_before_nT"), (int, float)):  # maps of earlier versions
             lines += [
                 f"**Levelling.** Crossover RMS {_fmt(lev['crossover_rms_before_nT'])} nT before, "
                 f"{_fmt(lev.get('crossover_rms_after_nT', '-'))} nT after.",
@@ -195,6 +199,37 @@ def _summary(runs, map_rows, anomaly_figures, base_dir, lines, figs) -> None:
             _figure(
                 lines, figs, Path(f), f"{mp.name}: total-field anomaly (F minus the core model)", base_dir
             )
+
+
+def _qc_section(qc_reports: list[tuple[str, dict]], lines: list[str]) -> None:
+    """Quality control (qc.json of ``asvsim qc``; docs/processing.md gives each test)."""
+    lines += ["## Quality control", ""]
+    rows = []
+    for name, q in qc_reports:
+        x, sp, d = q.get("crossovers") or {}, q.get("spikes") or {}, q.get("diurnal") or {}
+        flagged = sum(1 for r in q.get("lines", []) if r.get("noise_flag"))
+        rows.append(
+            [name, q.get("noise_nT", "-"), q.get("normalised_d4_nT", "-"), sp.get("count", "-"),
+             f"{len(q.get('lines', []))} ({flagged} flagged)", x.get("count", "-"),
+             x.get("rms_before_nT", "-"),
+             x.get("rms_after_nT", "-"), x.get("noise_floor_nT", "-"), x.get("level", "-"),
+             d.get("max_departure_nT", "-"), q.get("minimum_detectable_anomaly_nT", "-")]
+        )  # fmt: skip
+    lines += _table(
+        ["survey", "noise [nT]", "d4/16 std [nT]", "spikes", "lines", "crossovers", "RMS before [nT]",
+         "RMS after [nT]", "noise floor [nT]", "levelling", "diurnal chord [nT]", "min. detectable [nT]"],
+        rows,
+    )  # fmt: skip
+    for name, q in qc_reports:
+        table = (q.get("heading_error") or {}).get("table") or []
+        if table:
+            lines += [
+                f"**{name}: heading error** "
+                f"(peak to peak {_fmt(q['heading_error'].get('peak_to_peak_nT'))} nT)",
+                "",
+            ]
+            lines += _table(["heading [deg]", "error [nT]", "lines"],
+                            [[r["heading_deg"], r["error_nT"], r["lines"]] for r in table])  # fmt: skip
 
 
 def _cal_cell(r: RunEntry, m: str, key: str):
@@ -243,6 +278,7 @@ def markdown(
     title: str = "asvsim survey report",
     anomaly_figures: dict[str, Path] | None = None,
     base_dir: str | os.PathLike | None = None,
+    qc_reports: list[tuple[str, dict]] | None = None,
 ) -> tuple[str, list[Path]]:
     """The report as Markdown and the list of figure files it shows.
 
@@ -253,6 +289,7 @@ def markdown(
     anomaly_figures : map folder name -> its anomaly figure (drawn by ``write_report``).
     base_dir : the folder the report is written in: figure links are relative to it (absolute
         paths when None).
+    qc_reports : (name, qc.json contents) of each quality-control folder.
     """
     base = Path(base_dir) if base_dir is not None else None
     lines = [f"# {title}", ""]
@@ -301,6 +338,8 @@ def markdown(
              "core model", "anomaly mean [nT]", "anomaly range [nT]"],
             proc,
         )  # fmt: skip
+    if qc_reports:
+        _qc_section(qc_reports, lines)
     if map_rows:
         lines += ["## Maps", ""]
         rows = [
