@@ -9,7 +9,7 @@
   fiducial, easting, northing and the processing-stage channels present; :mod:`asvsim.data.xyz`).
   FILE is written atomically; an existing FILE is replaced only with ``--force``.
 
-Inputs and the output are checked before anything is written (see docs/exports.md).
+Inputs and the output are checked before anything is written (see docs/data.md).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ waypoints (its pattern or plan file, resolved to WGS84 through its local frame) 
 set-point (DO_CHANGE_SPEED), the acceptance radius and the home (start) position, as a
 QGroundControl ``.plan`` or a ``QGC WPL 110`` file, to upload to a real boat. A thin face on
 :func:`asvsim.mission.plans.scenario_mission` and :mod:`asvsim.guidance.qgc` (see
-docs/exports.md). The scenario and FILE are checked before anything is written; FILE is written
+docs/data.md). The scenario and FILE are checked before anything is written; FILE is written
 atomically and an existing FILE is replaced only with ``--force``.
 
 The sub-action layout leaves room for ``plan show`` / ``plan import`` later.
