@@ -51,7 +51,8 @@ def test_calibrate_end_to_end(survey_files, capsys):
     assert rc == 0, capsys.readouterr().err
     table = read_table(out / "calibrated.csv", LOG_REQUIRED)
     assert list(table) == order + list(CALIBRATED_COLUMNS) + ["anomaly_nT"]
-    np.testing.assert_allclose(table["anomaly_nT"], table["F_nT"] - table["F_ref_nT"], atol=1e-6)
+    # (the CSV keeps 10 significant digits: 1e-5 nT at 50 000 nT)
+    np.testing.assert_allclose(table["anomaly_nT"], table["F_nT"] - table["F_ref_nT"], atol=1e-4)
     assert np.allclose(table["water_temp_C"], np.linspace(18.0, 19.0, 3000), atol=1e-6)
     report = json.loads((out / "calibration.json").read_text())
     assert report["method"] == "affine"
