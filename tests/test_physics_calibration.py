@@ -1,0 +1,69 @@
+"""The hard iron that ``asvsim calibrate`` writes to calibration.json, against the injected truth.
+
+The log comes from the test suite's own forward model (tests/synthetic_survey.py, scipy
+rotations, not asvsim's): m = A R^T B + b + noise, with a hard iron b of a few uT in the
+sensor's own axes. calibration.json reports ``hard_iron_nT`` = -W^-1 k for the fitted
+correction W m + k, i.e. the raw reading at which the corrected field vanishes, which is b
+itself (same frame, same sign). Each component is compared with its sign; a calibration that
+flipped or rotated it, or reported it in another frame, is off by ~2 b.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from synthetic_survey import B_REF, Distortion, make_survey
+from test_calibration_cli import write_csv
+
+from asvsim.cli import main
+
+REF_ARG = ",".join(f"{v:g}" for v in B_REF)
+#: the injected hard iron (nT): every component a different size and sign, several uT
+#: (docs/sensors.md: hard iron of a small ASV is a few uT)
+HARD_IRON_NT = np.array([2300.0, -1700.0, 850.0])
+#: allowed error per component (nT): 5 nT sensor noise over 3000 samples leaves a few nT of
+#: statistical error; 25 nT is 1 % of |b| and far below the 2|b_i| error of a sign flip
+HARD_IRON_TOL_NT = 25.0
+#: the vertical component for the scalar methods (3d, ellipsoid), which see it only through
+#: the few degrees of wave tilt: the ellipsoid's own observability report on this log puts the
+#: hard-iron uncertainty at ~250 nT, mostly along body z; 300 nT is still well below the
+#: 2 x 850 nT of a sign flip
+SCALAR_Z_TOL_NT = 300.0
+#: per-method tolerance vectors (x, y, z)
+TOLERANCES_NT = {
+    "affine": np.full(3, HARD_IRON_TOL_NT),
+    "3d": np.array([HARD_IRON_TOL_NT, HARD_IRON_TOL_NT, SCALAR_Z_TOL_NT]),
+    "ellipsoid": np.array([HARD_IRON_TOL_NT, HARD_IRON_TOL_NT, SCALAR_Z_TOL_NT]),
+}
+
+
+@pytest.fixture(scope="module")
+def log_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("hard_iron")
+    rng = np.random.default_rng(18)
+    soft = np.eye(3) + np.diag([0.01, -0.008, 0.004])
+    dist = Distortion(soft_iron=soft, rotvec=np.array([0.01, -0.02, 0.03]), hard_iron=HARD_IRON_NT.copy())
+    sv = make_survey(rng, n=3000, tilt_deg=4.0, distortion=dist)
+    write_csv(d / "log.csv", dict(sv.log.columns))
+    write_csv(d / "truth.csv", sv.truth, fmt="{:.9g}")
+    (d / "truth.json").write_text(json.dumps({"magnetometer": dist.truth_params()}))
+    return d
+
+
+@pytest.mark.parametrize("method", sorted(TOLERANCES_NT))
+@pytest.mark.filterwarnings("ignore::asvsim.errors.CalibrationWarning")
+def test_calibration_json_hard_iron_matches_the_injected_truth(log_dir, method, capsys):
+    out = log_dir / f"out_{method}"
+    rc = main(["calibrate", str(log_dir / "log.csv"), "--method", method, "--out", str(out),
+               "--reference-ned", REF_ARG])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    report = json.loads((out / "calibration.json").read_text())
+    truth = json.loads((log_dir / "truth.json").read_text())["magnetometer"]["hard_iron_nT"]
+    reported = np.asarray(report["hard_iron_nT"], float)
+    assert np.sign(reported).tolist() == np.sign(truth).tolist()
+    assert np.all(np.abs(reported - truth) <= TOLERANCES_NT[method]), (reported, truth)
+    # the reported offset is the zero of the reported correction: W b + k = 0
+    W, k = np.asarray(report["W"], float), np.asarray(report["k_nT"], float)
+    np.testing.assert_allclose(W @ reported + k, 0.0, atol=1e-6 * np.abs(k).max())
