@@ -112,3 +112,9 @@ def caller_stacklevel() -> int:
     while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package):
         frame, level = frame.f_back, level + 1
     return level
+
+
+# --- #18 hardening (environments) ---
+class EnvError(AsvsimError):
+    """Bad input to a gymnasium environment at run time: an action that is not finite real
+    numbers of the action space's shape, unknown reset options, num_envs < 1."""

@@ -19,6 +19,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from asvsim.errors import EnvError
 from asvsim.jit import kernel
 
 #: blocks of rows a parallel kernel call spreads over its threads
@@ -28,17 +29,28 @@ ROW_CHUNKS = 16
 PARALLEL_CHUNKSIZE = 1
 
 
+#: numpy dtype kinds an action may have: signed and unsigned integers and real floats (not
+#: bool, complex, strings or objects: those are refused, never converted)
+ACTION_KINDS = "iuf"
+#: reset options each kind of env understands (anything else is refused)
+SINGLE_RESET_OPTIONS: frozenset[str] = frozenset()
+VECTOR_RESET_OPTIONS: frozenset[str] = frozenset({"reset_mask"})
+
+
 def check_action(
     env_name: str, action: Any, space: gym.spaces.Box, batch: int | None
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Validate and clip an action (or a batch of them) to a Box space.
+    """Validate an action (or a batch of them) and clip it to a Box space.
+
+    Finite real components outside the box are clipped to it and counted (gymnasium's
+    convention for continuous control, e.g. ``ClipAction``); everything else is refused.
 
     Parameters
     ----------
     env_name : str
         Environment id, named in error messages.
     action : array_like
-        Shape ``space.shape`` (``batch`` None) or ``(batch, *space.shape)``.
+        Real numbers, shape ``space.shape`` (``batch`` None) or ``(batch, *space.shape)``.
     space : gymnasium.spaces.Box
     batch : int or None
 
@@ -49,24 +61,69 @@ def check_action(
 
     Raises
     ------
-    ValueError
-        For a NaN component (naming the env and the action) or a wrong shape.
+    asvsim.errors.EnvError (a ValueError)
+        For a non-numeric, complex or boolean action, a wrong shape, or a NaN or infinite
+        component; the message names the env and the first bad component.
     """
-    a = np.asarray(action, dtype=np.float64)
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError) as exc:  # ragged nested sequences
+        raise EnvError(f"{env_name}: action {action!r} is not an array of numbers ({exc})") from None
+    if a.dtype.kind not in ACTION_KINDS:
+        kind = _KIND_NAMES.get(a.dtype.kind, "not numeric")
+        raise EnvError(
+            f"{env_name}: action {action!r} has dtype {a.dtype} ({kind}); actions must be real numbers"
+        )
     want = space.shape if batch is None else (batch, *space.shape)
     if a.shape != want:
-        raise ValueError(f"{env_name}: action {action!r} has shape {a.shape}, expected {want}")
-    rows = a.reshape(-1, int(np.prod(space.shape)))
+        raise EnvError(f"{env_name}: action {action!r} has shape {a.shape}, expected {want}")
+    rows = a.astype(np.float64, copy=False).reshape(-1, int(np.prod(space.shape)))
     out = np.empty_like(rows)
     n_clipped = np.empty(rows.shape[0], np.int64)
     low = space.low.astype(np.float64).ravel()
     high = space.high.astype(np.float64).ravel()
-    if _clip_rows(rows, low, high, out, n_clipped):
-        raise ValueError(
-            f"{env_name}: action {action!r} contains NaN; actions must be numbers in "
-            f"[{space.low.min():g}, {space.high.max():g}]"
+    bad = _clip_rows(rows, low, high, out, n_clipped)
+    if bad >= 0:
+        where = tuple(int(i) for i in np.unravel_index(bad, want))
+        raise EnvError(
+            f"{env_name}: action component {where} is {rows.flat[bad]}; actions must be finite "
+            f"(components outside [{space.low.min():g}, {space.high.max():g}] are clipped)"
         )
     return out.reshape(-1, *space.shape), n_clipped
+
+
+#: what a refused dtype kind is, for the message
+_KIND_NAMES = {
+    "b": "boolean", "c": "complex", "U": "text", "S": "bytes", "O": "objects", "M": "dates", "m": "durations",
+}  # fmt: skip
+
+
+def check_reset_options(env_name: str, options: Any, allowed: frozenset[str]) -> dict:
+    """``options`` of ``reset`` as a dict (None: empty), refusing unknown keys.
+
+    Raises
+    ------
+    asvsim.errors.EnvError
+        When ``options`` is not a dict or has a key outside ``allowed``.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise EnvError(f"{env_name}: reset options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(map(str, set(options) - allowed))
+    if unknown:
+        raise EnvError(
+            f"{env_name}: unknown reset option(s) {', '.join(unknown)}; "
+            f"allowed: {', '.join(sorted(allowed)) or 'none'}"
+        )
+    return options
+
+
+def check_num_envs(env_name: str, num_envs: Any) -> int:
+    """``num_envs`` as an int >= 1 (EnvError otherwise: 0 or negative, bool, float, text)."""
+    if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise EnvError(f"{env_name}: num_envs = {num_envs!r} must be an integer >= 1")
+    return int(num_envs)
 
 
 @kernel(inline="always")
@@ -78,14 +135,16 @@ def clip(v, lo, hi):
 @kernel
 def _clip_rows(a, low, high, out, n_clipped):
     """One pass over an (rows, d) action batch: clip to [low, high] into ``out``, count the
-    clipped components of each row into ``n_clipped``; True when a component is NaN."""
-    nan = False
+    clipped components of each row into ``n_clipped``; returns the flat index of the first
+    NaN or infinite component, -1 when every component is finite."""
+    bad = -1
     for i in range(a.shape[0]):
         c = 0
         for j in range(a.shape[1]):
             v = a[i, j]
-            if v != v:
-                nan = True
+            if v - v != 0.0:  # NaN or +-inf (inf - inf is NaN; NaN != 0 is True)
+                if bad < 0:
+                    bad = i * a.shape[1] + j
             elif v < low[j]:
                 v = low[j]
                 c += 1
@@ -94,7 +153,7 @@ def _clip_rows(a, low, high, out, n_clipped):
                 c += 1
             out[i, j] = v
         n_clipped[i] = c
-    return nan
+    return bad
 
 
 class Core(ABC):
@@ -115,7 +174,7 @@ class Core(ABC):
     single_action_space: gym.spaces.Box
 
     def __init__(self, n: int, parallel: bool) -> None:
-        self.n = int(n)
+        self.n = check_num_envs(self.name, n)
         self.parallel = bool(parallel)
         self.n_chunks = max(1, min(self.n, ROW_CHUNKS))
         self.clipped = np.zeros(self.n, np.int64)
@@ -205,7 +264,9 @@ class CoreEnv(gym.Env):
         self._viewer = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        """Start an episode; ``seed`` reseeds ``self.np_random`` (gymnasium convention)."""
+        """Start an episode; ``seed`` reseeds ``self.np_random`` (gymnasium convention).
+        The single env takes no ``options`` (an empty dict or None; other keys are refused)."""
+        check_reset_options(self.core.name, options, SINGLE_RESET_OPTIONS)
         super().reset(seed=seed)
         self.core.begin_episode(self._rows)
         self.core.reset_rows(self._rows, [self.np_random])
@@ -294,6 +355,7 @@ class CoreVectorEnv(VectorEnv):
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
         """Reset all rows (or ``options["reset_mask"]`` rows); int seed s gives row i seed s + i."""
+        options = check_reset_options(self.core.name, options, VECTOR_RESET_OPTIONS)
         super().reset(seed=seed if isinstance(seed, int) else None)
         if seed is None:
             seeds = [None] * self.num_envs
@@ -302,12 +364,12 @@ class CoreVectorEnv(VectorEnv):
         else:
             seeds = list(seed)
             if len(seeds) != self.num_envs:
-                raise ValueError(f"{self.core.name}: {len(seeds)} seeds given for {self.num_envs} envs")
-        mask = None if options is None else options.get("reset_mask")
+                raise EnvError(f"{self.core.name}: {len(seeds)} seeds given for {self.num_envs} envs")
+        mask = options.get("reset_mask")
         if mask is not None:
             mask = np.asarray(mask)
             if mask.shape != (self.num_envs,) or mask.dtype != np.bool_:
-                raise ValueError(
+                raise EnvError(
                     f"{self.core.name}: reset_mask must be a bool array of shape ({self.num_envs},)"
                 )
         rows = self._all if mask is None else np.flatnonzero(mask)

@@ -68,6 +68,15 @@ V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
 Z_CLIP = 5.0  # normalised field sample / gradient / map mean are clipped to +-Z_CLIP
 MAX_START_DRAWS = 1000  # rejection draws of a start position on water
+#: most map cells of one env: 1000 x 1000, i.e. 24 MB of float64 map state (mean, variance,
+#: truth) per row and a reset that evaluates the hidden field at a million points (about a
+#: second); the default map is 30 x 30. Bounds ``area_m / cell_m`` and the egocentric patch.
+MAX_MAP_CELLS = 1_000_000
+#: float64 map arrays per row (mean, variance, truth), for the memory bound below
+MAP_ARRAYS_PER_ROW = 3
+#: most map memory a vector env may allocate (bytes): 4 GiB, a workstation's spare memory;
+#: e.g. 1024 rows of 360 x 360 cells
+MAX_MAP_BYTES = 4 * 2**30
 
 
 @dataclass(frozen=True)
@@ -145,9 +154,20 @@ class SurveyConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ScenarioError(f"{ENV_ID}: {name} = {v!r} must be a finite number > 0")
-        if len(self.area_m) != 2 or min(self.area_m) < 2 * self.cell_m:
+        area_ok = (
+            len(self.area_m) == 2
+            and all(isinstance(v, (int, float)) and math.isfinite(v) for v in self.area_m)
+            and min(self.area_m) >= 2 * self.cell_m
+        )
+        if not area_ok:
             raise ScenarioError(
-                f"{ENV_ID}: area_m = {self.area_m!r} must be (north, east) of at least 2 cells each"
+                f"{ENV_ID}: area_m = {self.area_m!r} must be (north, east) finite, of at least 2 cells each"
+            )
+        ny, nx = self.grid_shape
+        if ny * nx > MAX_MAP_CELLS:
+            raise ScenarioError(
+                f"{ENV_ID}: area_m = {self.area_m!r} at cell_m = {self.cell_m!r} is a {ny} x {nx} map; "
+                f"at most {MAX_MAP_CELLS:,} cells (raise cell_m or shrink the area)"
             )
         if self.action_mode not in ACTION_MODES:
             raise ScenarioError(
@@ -156,6 +176,11 @@ class SurveyConfig:
         for name, lo in (("substeps", 1), ("patch_half_cells", 0), ("footprint_cells", 0)):
             if int(getattr(self, name)) != getattr(self, name) or getattr(self, name) < lo:
                 raise ScenarioError(f"{ENV_ID}: {name} = {getattr(self, name)!r} must be an integer >= {lo}")
+        if (2 * self.patch_half_cells + 1) ** 2 > MAX_MAP_CELLS:
+            raise ScenarioError(
+                f"{ENV_ID}: patch_half_cells = {self.patch_half_cells!r} gives a patch of more than "
+                f"{MAX_MAP_CELLS:,} cells"
+            )
         if not 0.0 <= self.start_margin < 0.5:
             raise ScenarioError(f"{ENV_ID}: start_margin = {self.start_margin!r} must be in [0, 0.5)")
         if len(self.reward_weights) != 3 or not all(math.isfinite(w) for w in self.reward_weights):
@@ -200,6 +225,13 @@ class SurveyCore(Core):
 
     def __init__(self, cfg: SurveyConfig, n: int, parallel: bool) -> None:
         super().__init__(n, parallel)
+        ny, nx = cfg.grid_shape
+        need = self.n * ny * nx * MAP_ARRAYS_PER_ROW * np.dtype(np.float64).itemsize
+        if need > MAX_MAP_BYTES:
+            raise ScenarioError(
+                f"{ENV_ID}: {self.n} envs of {ny} x {nx} cells need {need / 2**30:.1f} GiB of map state; "
+                f"at most {MAX_MAP_BYTES / 2**30:g} GiB (fewer envs or a coarser cell_m)"
+            )
         self.cfg = cfg
         pv, cp, gp, vessel, co = vessel_rows(cfg.vessel, cfg.control, cfg.guidance)
         self.vessel = vessel
@@ -211,7 +243,6 @@ class SurveyCore(Core):
         self.wp = np.zeros((n, 1, 2))
         self.dist = DisturbanceBatch(n, cfg.environment, vessel, co)
         self.x = np.zeros((n, NX))
-        ny, nx = cfg.grid_shape
         self.bounds = (0.0, 0.0, float(cfg.area_m[0]), float(cfg.area_m[1]))
         self.poly = np.zeros((0, 2)) if cfg.shoreline_m is None else np.asarray(cfg.shoreline_m, float)
         self.water = water_mask(

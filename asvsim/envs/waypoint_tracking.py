@@ -42,6 +42,9 @@ TERMINATION_REASONS: dict[int, str] = {
 U_SCALE_MPS = 2.0
 V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
+#: most waypoints in a plan: the plan arrays are (rows, n_waypoints, 2) float64 and a plan of
+#: 1000 legs of the default 20-60 m is far longer than the 600 s time limit can fly
+MAX_WAYPOINTS = 1000
 #: state-row columns the info dict reads as floats, and the names they are read under
 INFO_TS_KEYS = (
     "reward_progress", "reward_cross_track", "reward_heading", "reward_energy", "cross_track_m",
@@ -104,8 +107,10 @@ class TrackingConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ScenarioError(f"{ENV_ID}: {name} = {v!r} must be a finite number > 0")
-        if int(self.n_waypoints) != self.n_waypoints or self.n_waypoints < 2:
-            raise ScenarioError(f"{ENV_ID}: n_waypoints = {self.n_waypoints!r} must be an integer >= 2")
+        if int(self.n_waypoints) != self.n_waypoints or not 2 <= self.n_waypoints <= MAX_WAYPOINTS:
+            raise ScenarioError(
+                f"{ENV_ID}: n_waypoints = {self.n_waypoints!r} must be an integer in [2, {MAX_WAYPOINTS}]"
+            )
         if int(self.substeps) != self.substeps or self.substeps < 1:
             raise ScenarioError(f"{ENV_ID}: substeps = {self.substeps!r} must be an integer >= 1")
         lo, hi = self.leg_m
