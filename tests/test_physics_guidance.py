@@ -17,11 +17,27 @@ decay.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from asvsim.guidance.laws import GUIDANCE_KEYS, NS, S_CT, guidance_params, guidance_tick
+from asvsim.guidance.laws import (
+    GUIDANCE_KEYS,
+    GUIDANCE_LAWS,
+    NS,
+    S_CT,
+    S_DIST,
+    S_K,
+    S_LE,
+    S_LN,
+    S_PE,
+    S_PN,
+    S_PSI_E,
+    S_YINT,
+    guidance_params,
+    guidance_tick,
+)
 
 SPEED_MPS = 1.0
 LOOKAHEAD_M = 5.0  # Delta, set explicitly: the test does not depend on the default
@@ -127,3 +143,146 @@ def test_ilos_removes_a_steady_crab_that_lookahead_leaves():
     expected = LOOKAHEAD_M * v_c / math.sqrt(SPEED_MPS**2 - v_c**2)
     assert out["lookahead"] == pytest.approx(expected, rel=0.01)
     assert abs(out["ilos"]) < 0.02 * expected
+
+
+# --------------------------------------------------------------------------------------------
+# every law against its formula in docs/guidance.md, the switching rule, the documented keys
+
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _documented_heading(law, p, t, c, psi_c, s, y_int, cfg):
+    """docs/guidance.md's table and blending weight, written out."""
+    psi_los = math.atan2(t[1] - c[1], t[0] - c[0])
+    alpha = math.atan2(t[1] - p[1], t[0] - p[0])
+    d_e = math.sin(alpha - psi_los) * math.hypot(t[0] - c[0], t[1] - c[1])
+    if law == "los":
+        return psi_los
+    if law == "lookahead":
+        return alpha - math.atan(d_e / cfg["lookahead_m"])
+    if law == "ilos":
+        return alpha - math.atan((d_e + cfg["ilos_gain"] * y_int) / cfg["lookahead_m"])
+    psi_ct = alpha - math.atan(cfg["cross_track_gain_per_m"] * d_e)
+    e_alpha = _wrap(alpha - psi_c)
+    w = max(
+        1 - math.exp(-((e_alpha / math.radians(cfg["blend_heading_scale_deg"])) ** 2)),
+        math.exp(-s / cfg["blend_distance_scale_m"]),
+    )
+    return psi_ct + w * _wrap(psi_los - psi_ct)
+
+
+#: geometries (previous waypoint, target, vessel, heading, distance since switch, ILOS integral),
+#: with east components so that every coordinate enters
+CASES = [
+    ((0.0, 0.0), (40.0, 30.0), (10.0, 14.0), 0.3, 12.0, 0.0),
+    ((5.0, -20.0), (-30.0, 10.0), (-8.0, -2.0), 2.5, 2.0, 1.5),
+    ((-10.0, 40.0), (25.0, -35.0), (12.0, 2.0), -1.2, 30.0, -4.0),
+]
+
+
+@pytest.mark.parametrize("law", ["blended", "los", "lookahead", "ilos"])
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_each_law_commands_its_documented_heading(law, case):
+    p, t, c, psi_c, s, y_int = CASES[case]
+    cfg = _config(law, lookahead_m=6.0, ilos_gain=0.7, cross_track_gain_per_m=0.2)
+    gp = guidance_params(cfg, SPEED_MPS)
+    wp = np.array([p, t])
+    gs = np.zeros(NS)
+    gs[S_K], gs[S_PN], gs[S_PE], gs[S_YINT] = 1.0, p[0], p[1], y_int
+    gs[S_LN], gs[S_LE], gs[S_DIST] = c[0], c[1], s  # no distance run in this tick
+    psi_d = guidance_tick(gs, gp, wp, 2, c[0], c[1], psi_c, 0.0)
+    expected = _documented_heading(law, p, t, c, psi_c, s, y_int, cfg)
+    assert _wrap(psi_d - expected) == pytest.approx(0.0, abs=1e-12)
+    assert gs[S_PSI_E] == pytest.approx(_wrap(psi_d - psi_c), abs=1e-12)
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_ilos_integrator_follows_its_documented_derivative(case):
+    p, t, c, psi_c, s, y_int = CASES[case]
+    cfg = _config("ilos", lookahead_m=6.0, ilos_gain=0.7)
+    gp = guidance_params(cfg, SPEED_MPS)
+    gs = np.zeros(NS)
+    gs[S_K], gs[S_PN], gs[S_PE], gs[S_YINT], gs[S_LN], gs[S_LE] = 1.0, p[0], p[1], y_int, c[0], c[1]
+    dt = 0.1
+    guidance_tick(gs, gp, np.array([p, t]), 2, c[0], c[1], psi_c, dt)
+    d_e = gs[S_CT]
+    e = d_e + 0.7 * y_int
+    assert gs[S_YINT] == pytest.approx(y_int + dt * 6.0 * d_e / (36.0 + e * e), rel=1e-12)
+
+
+def _passed(p, t, c, accept):
+    """One tick of the manager from p towards t; True when it switched (docs/guidance.md)."""
+    gp = guidance_params(_config("los", acceptance_radius_m=accept), SPEED_MPS)
+    gs = np.zeros(NS)
+    gs[S_K], gs[S_PN], gs[S_PE], gs[S_LN], gs[S_LE] = 1.0, p[0], p[1], c[0], c[1]
+    guidance_tick(gs, gp, np.array([p, t, (t[0] + 50.0, t[1] - 50.0)]), 3, c[0], c[1], 0.0, 0.1)
+    return gs[S_K] == 2.0
+
+
+def test_switching_inside_the_acceptance_radius_only_strictly():
+    """|t - c| < R_acc switches; exactly R_acc (a 3-4-5 triangle, before the perpendicular)
+    does not; the east offset counts as much as the north one."""
+    p, t = (0.0, 0.0), (100.0, 50.0)
+    assert _passed(p, t, (97.0, 46.0), accept=5.0 + 1e-9)  # |t - c| = 5, on the near side
+    assert not _passed(p, t, (97.0, 46.0), accept=5.0)
+    assert not _passed(p, t, (100.0, 44.0), accept=5.0)  # 6 m east-west off, short of the target
+    assert _passed(p, t, (100.0, 46.0), accept=5.0)
+
+
+def test_switching_past_the_perpendicular_only_strictly():
+    """(t - p).(c - t) > 0 switches, = 0 (on the perpendicular) does not; legs with east parts."""
+    p, t = (0.0, 0.0), (30.0, 40.0)  # leg direction (0.6, 0.8)
+    on_perp = (30.0 + 80.0, 40.0 - 60.0)  # (c - t) = (80, -60): perpendicular to the leg
+    assert not _passed(p, t, on_perp, accept=1.0)
+    assert _passed(p, t, (on_perp[0] + 0.3, on_perp[1] + 0.4), accept=1.0)
+    assert not _passed(p, t, (on_perp[0] - 0.3, on_perp[1] - 0.4), accept=1.0)
+    p, t = (0.0, 0.0), (-20.0, 60.0)  # mostly east: the east terms decide
+    assert _passed(p, t, (-20.0, 61.0), accept=0.5)
+    assert not _passed(p, t, (-20.0, 59.0), accept=0.5)
+
+
+def _documented_guidance_keys() -> dict[str, tuple[str, str]]:
+    """{key: (default, allowed)} of the [guidance] table of docs/scenarios.md."""
+    text = (DOCS / "scenarios.md").read_text()
+    block = text.split("## [guidance]", 1)[1].split("\n## ", 1)[0]
+    rows = {}
+    for line in block.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 6 and cells[0].startswith("`") and cells[0] != "key":
+            rows[cells[0].strip("`")] = (cells[2], cells[4])
+    return rows
+
+
+def test_guidance_keys_are_the_documented_ones():
+    """Defaults and ranges of GUIDANCE_KEYS equal the table users read (docs/scenarios.md)."""
+    documented = _documented_guidance_keys()
+    assert set(documented) == set(GUIDANCE_KEYS)
+    for name, key in GUIDANCE_KEYS.items():
+        default, allowed = documented[name]
+        if key.kind is float:
+            assert float(default) == key.default, name
+            lo, hi = (float(v) for v in allowed.strip("[]()").split(","))
+            assert (lo, hi) == (key.lo, key.hi), name
+        else:
+            assert default.strip("`'") == key.default
+            assert [c.strip(" `") for c in allowed.split(",")] == list(GUIDANCE_LAWS)
+
+
+def test_law_codes_select_the_documented_laws():
+    """Each law name reaches its own branch: LOS ignores the path, lookahead and ILOS (with no
+    integral) agree, blended differs from all of them away from the line."""
+    p, t, c, psi_c, s, _ = CASES[0]
+    got = {}
+    for law in GUIDANCE_LAWS:
+        gp = guidance_params(_config(law), SPEED_MPS)
+        gs = np.zeros(NS)
+        gs[S_K], gs[S_PN], gs[S_PE], gs[S_LN], gs[S_LE], gs[S_DIST] = 1.0, p[0], p[1], c[0], c[1], s
+        got[law] = guidance_tick(gs, gp, np.array([p, t]), 2, c[0], c[1], psi_c, 0.0)
+    assert got["los"] == pytest.approx(math.atan2(t[1] - c[1], t[0] - c[0]), abs=1e-12)
+    assert got["lookahead"] == pytest.approx(got["ilos"], abs=1e-12)
+    assert len({round(v, 9) for v in (got["blended"], got["los"], got["lookahead"])}) == 3
+    assert sorted(GUIDANCE_LAWS.values()) == list(range(len(GUIDANCE_LAWS)))
