@@ -26,6 +26,7 @@ written here; and the steady speeds against the thrust-resistance balance solved
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -185,3 +186,106 @@ def test_full_differential_turn_meets_the_imo_turning_criterion(name):
     assert r > 0
     diameter_m = 2.0 * math.hypot(u, v) / r
     assert diameter_m < IMO_TACTICAL_DIAMETER_LENGTHS * p.length_m
+
+
+# --------------------------------------------------------------------------------------------
+# every derived coefficient from the published formulas (docs/vessel.md's table), written here
+
+GRAVITY = 9.81
+
+
+def clarke_nondimensional(T, L, b, cb) -> dict[str, float]:
+    """Clarke, Gedling & Hine (1983, Trans. RINA 125, "The application of manoeuvring
+    criteria in hull design using linear theory") regressions for one demihull."""
+    k = math.pi * (T / L) ** 2
+    return {
+        "Y_vdot": -k * (1 + 0.16 * cb * b / T - 5.1 * (b / L) ** 2),
+        "Y_rdot": -k * (0.67 * b / L - 0.0033 * (b / T) ** 2),
+        "N_vdot": -k * (1.1 * b / L - 0.041 * b / T),
+        "N_rdot": -k * (1 / 12 + 0.017 * cb * b / T - 0.33 * b / L),
+        "Y_v": -k * (1 + 0.4 * cb * b / T),
+        "Y_r": -k * (-1 / 2 + 2.2 * b / L - 0.08 * b / T),
+        "N_v": -k * (1 / 2 + 2.4 * T / L),
+        "N_r": -k * (1 / 4 + 0.039 * b / T - 0.56 * b / L),
+    }
+
+
+def published_coefficients(p, d1: float, d2: float) -> dict[str, float]:
+    """docs/vessel.md's derivation, term by term (d1, d2: the surge damping fit)."""
+    rho, L, b, yh, U = (
+        p.water_density_kgpm3,
+        p.length_m,
+        p.demihull_beam_m,
+        p.hull_offset_m,
+        p.cruise_speed_mps,
+    )
+    m = p.platform_mass_kg + p.payload_mass_kg
+    nabla = m / rho
+    T = 0.5 * nabla / (p.block_coefficient * L * b)
+    nd = clarke_nondimensional(T, L, b, p.block_coefficient)
+    dim = {
+        "Y_vdot": L**3, "Y_rdot": L**4, "N_vdot": L**4, "N_rdot": L**5,
+        "Y_v": L**2 * U, "Y_r": L**3 * U, "N_v": L**3 * U, "N_r": L**4 * U,
+    }  # fmt: skip
+    hull = {name: 2 * 0.5 * rho * dim[name] * v for name, v in nd.items()}
+    x_udot_hull = -2.7 * rho * (nabla / 2) ** (5 / 3) / L**2  # Soding (1982)
+    cw, cb = p.waterplane_coefficient, p.block_coefficient
+    i_t = 2 * cw * (L * b**3 / 12 + L * b * yh**2)
+    i_l = 2 * cw * b * L**3 / 12
+    kb = T * (5 / 6 - cb / (3 * cw))  # Morrish
+    kg = T + p.cg_height_above_waterline_m
+    gm_t, gm_l = kb + i_t / nabla - kg, kb + i_l / nabla - kg
+    cd = p.crossflow_drag_coefficient
+    return {
+        "m": m,
+        "Iz": m * (p.gyration_zz_per_length * L) ** 2,
+        "X_udot": 2 * x_udot_hull,
+        **{k: v for k, v in hull.items() if k not in ("N_rdot", "N_r")},
+        "N_rdot": hull["N_rdot"] + 2 * yh**2 * x_udot_hull,
+        "N_r": hull["N_r"] - yh**2 * d1,
+        "Y_vv": -0.5 * rho * cd * 2 * L * T,
+        "N_rr": -0.5 * rho * cd * 2 * T * (2 * (L / 2) ** 4 / 4) - yh**3 * d2,
+        "GM_T_m": gm_t,
+        "GM_L_m": gm_l,
+        "roll_period_s": 2 * math.pi * p.gyration_xx_per_beam * p.beam_m / math.sqrt(GRAVITY * gm_t),
+        "pitch_period_s": 2 * math.pi * p.gyration_yy_per_length * L / math.sqrt(GRAVITY * gm_l),
+        "draft_m": T,
+    }
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_every_coefficient_follows_the_published_formulas(name):
+    p = PRESETS[name]
+    got = derive_coefficients(p).as_dict()
+    want = published_coefficients(p, -got["X_u"], -got["X_uu"])
+    for key, value in want.items():
+        assert got[key] == pytest.approx(value, rel=1e-9), key
+    assert p.draft_m == pytest.approx(want["draft_m"], rel=1e-12)
+    assert got["X_u"] < 0 and got["X_uu"] < 0  # the fit is dissipative
+
+
+def _documented_kriso() -> dict[str, str]:
+    """{coefficient: printed value} of docs/vessel.md's "Derived coefficients" table."""
+    text = (Path(__file__).resolve().parent.parent / "docs" / "vessel.md").read_text()
+    block = text.split("Derived coefficients", 1)[1].split("\n\n", 2)[1]
+    names = {
+        "draft T": "draft_m", "resistance at cruise": "resistance_at_cruise_N", "GM_T": "GM_T_m",
+        "GM_L": "GM_L_m", "roll period": "roll_period_s", "pitch period": "pitch_period_s", "I_z": "Iz",
+    }  # fmt: skip
+    out = {}
+    for line in block.splitlines()[2:]:
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        key = names.get(cells[0], cells[0])
+        if key in derive_coefficients(PRESETS["kriso"]).as_dict():
+            out[key] = cells[1].lstrip("+")
+    return out
+
+
+def test_kriso_coefficients_are_the_documented_ones():
+    """docs/vessel.md prints them to 3-5 digits: each within half a unit of its last digit."""
+    documented = _documented_kriso()
+    assert len(documented) >= 20
+    got = derive_coefficients(PRESETS["kriso"]).as_dict()
+    for key, printed in documented.items():
+        decimals = len(printed.split(".")[1]) if "." in printed else 0
+        assert abs(got[key] - float(printed)) <= 0.5 * 10**-decimals + 1e-12, (key, got[key], printed)
