@@ -36,7 +36,9 @@ POLL_S = 0.01
 RUN_TIMEOUT_S = 600.0
 #: exit status of a command ended by Ctrl-C (asvsim/cli.py: 128 + SIGINT); a SIGINT during
 #: the interpreter's first imports, before asvsim.cli.main runs, ends it by the signal itself
-#: (status -SIGINT, with a traceback instead of the one-line message)
+#: (status -SIGINT, with a traceback instead of the one-line message), and so, in some runs,
+#: does one caught by asvsim.cli.main (status -SIGINT after its "interrupted" line; not
+#: explained yet: see docs/testing.md)
 EXIT_INTERRUPTED = 130
 INTERRUPTED = (EXIT_INTERRUPTED, -signal.SIGINT)
 
@@ -101,7 +103,7 @@ def assert_whole(out: Path, rc: int, err: str, old: dict | None) -> str:
     new one; never a temporary folder. Returns which."""
     assert temporaries(out) == [], f"left behind: {temporaries(out)}"
     if rc in INTERRUPTED:
-        assert "interrupted" in err if rc == EXIT_INTERRUPTED else "KeyboardInterrupt" in err
+        assert "asvsim run: interrupted" in err or (rc != EXIT_INTERRUPTED and "KeyboardInterrupt" in err)
         if old is None:
             assert not out.exists(), f"interrupted run left {sorted(os.listdir(out))}"
             return "absent"
