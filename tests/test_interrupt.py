@@ -186,3 +186,26 @@ def test_sigint_over_a_complete_folder_keeps_it_intact(scenario, complete, tmp_p
     rc, err = interrupt(proc)
     state = assert_whole(out, rc, err, old)
     assert state == "old" if when == "first_file" else state in ("old", "new")
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="asvsim/io.py does not clean a .partial folder left by a killed run (SIGKILL, power loss) "
+    "on the next run; it is hidden and named .partial, so it is marked, but it stays",
+)
+def test_a_partial_folder_left_by_sigkill_is_cleaned_by_the_next_run(scenario, tmp_path):
+    """SIGKILL cannot be caught: the temporary folder stays. The next run should remove it."""
+    out = tmp_path / "run"
+    proc = start_run(scenario, out)
+    assert wait_for_first_file(proc, out)
+    proc.kill()
+    proc.communicate(timeout=RUN_TIMEOUT_S)
+    left = temporaries(out)
+    assert left and all(p.name.endswith(".partial") for p in left)  # marked: hidden, .partial
+    assert not out.exists()
+    proc = start_run(scenario, out)
+    _, err = proc.communicate(timeout=RUN_TIMEOUT_S)
+    assert proc.returncode == 0, err.decode()
+    assert_complete(out)
+    assert temporaries(out) == []
