@@ -135,9 +135,10 @@ def test_num_envs_below_one_or_not_an_integer_is_refused(env_id, num_envs):
     [
         {"cell_m": 1e-6},  # the 12.8 PiB allocation
         {"area_m": (5000.0, 5000.0), "cell_m": 1.0},  # 25 M cells
+        {"area_m": (1e12, 100.0)},  # finite but 2.5e11 x 25 cells
         {"area_m": (float("inf"), 100.0)},
         {"area_m": (float("nan"), 100.0)},
-        {"patch_half_cells": 600},
+        {"patch_half_cells": 1001},  # a 2003 x 2003 patch
     ],
 )
 def test_oversized_or_non_finite_maps_are_refused_before_allocation(options):
@@ -149,7 +150,7 @@ def test_the_largest_allowed_map_is_accepted_by_the_config():
     side = int(MAX_MAP_CELLS**0.5)
     cfg = SurveyConfig(area_m=(float(side), float(side)), cell_m=1.0)
     assert cfg.grid_shape[0] * cfg.grid_shape[1] == MAX_MAP_CELLS
-    with pytest.raises(ScenarioError, match="at most 1,000,000 cells"):
+    with pytest.raises(ScenarioError, match=f"at most {MAX_MAP_CELLS:,} cells"):
         SurveyConfig(area_m=(float(side + 1), float(side)), cell_m=1.0)
 
 

@@ -68,10 +68,11 @@ V_SCALE_MPS = 1.0
 R_SCALE_RADPS = 1.0
 Z_CLIP = 5.0  # normalised field sample / gradient / map mean are clipped to +-Z_CLIP
 MAX_START_DRAWS = 1000  # rejection draws of a start position on water
-#: most map cells of one env: 1000 x 1000, i.e. 24 MB of float64 map state (mean, variance,
-#: truth) per row and a reset that evaluates the hidden field at a million points (about a
-#: second); the default map is 30 x 30. Bounds ``area_m / cell_m`` and the egocentric patch.
-MAX_MAP_CELLS = 1_000_000
+#: most map cells of one env: 2000 x 2000, i.e. 96 MB of float64 map state (mean, variance,
+#: truth) per row and a reset that evaluates the hidden field at 4 million points (a few
+#: seconds); the default map is 30 x 30, tests/test_envs.py flies a 1250 x 1250 one (5 km at
+#: 4 m). Bounds ``area_m / cell_m`` and the egocentric patch.
+MAX_MAP_CELLS = 4_000_000
 #: float64 map arrays per row (mean, variance, truth), for the memory bound below
 MAP_ARRAYS_PER_ROW = 3
 #: most map memory a vector env may allocate (bytes): 4 GiB, a workstation's spare memory;
