@@ -205,11 +205,12 @@ def find_mutants(path: str, skip_lines: list[tuple[int, int]]) -> list[Mutant]:
 
 
 def _scratch_copy() -> Path:
-    """A copy of the package and the tests to mutate in (caches left out)."""
+    """A copy of the package, the tests and the docs they read, to mutate in (caches left out)."""
     scratch = Path(tempfile.mkdtemp(prefix="asvsim-mutate-"))
     ignore = shutil.ignore_patterns("__pycache__", "*.nbi", "*.nbc")
     shutil.copytree(ROOT / "asvsim", scratch / "asvsim", ignore=ignore)
     shutil.copytree(ROOT / "tests", scratch / "tests", ignore=ignore)
+    shutil.copytree(ROOT / "docs", scratch / "docs", ignore=ignore)
     shutil.copy(ROOT / "pyproject.toml", scratch / "pyproject.toml")
     return scratch
 
