@@ -28,6 +28,7 @@ from asvsim.guidance.laws import (
     NS,
     S_CT,
     S_DIST,
+    S_DONE,
     S_K,
     S_LE,
     S_LN,
@@ -194,10 +195,12 @@ def test_each_law_commands_its_documented_heading(law, case):
     gs = np.zeros(NS)
     gs[S_K], gs[S_PN], gs[S_PE], gs[S_YINT] = 1.0, p[0], p[1], y_int
     gs[S_LN], gs[S_LE], gs[S_DIST] = c[0], c[1], s  # no distance run in this tick
-    psi_d = guidance_tick(gs, gp, wp, 2, c[0], c[1], psi_c, 0.0)
+    psi_d = guidance_tick(gs, gp, wp, 2, c[0], c[1], psi_c, 0.1)
     expected = _documented_heading(law, p, t, c, psi_c, s, y_int, cfg)
     assert _wrap(psi_d - expected) == pytest.approx(0.0, abs=1e-12)
     assert gs[S_PSI_E] == pytest.approx(_wrap(psi_d - psi_c), abs=1e-12)
+    if law != "ilos":  # only ILOS integrates
+        assert gs[S_YINT] == y_int
 
 
 @pytest.mark.parametrize("case", range(len(CASES)))
@@ -243,6 +246,30 @@ def test_switching_past_the_perpendicular_only_strictly():
     p, t = (0.0, 0.0), (-20.0, 60.0)  # mostly east: the east terms decide
     assert _passed(p, t, (-20.0, 61.0), accept=0.5)
     assert not _passed(p, t, (-20.0, 59.0), accept=0.5)
+
+
+def test_waypoint_manager_bookkeeping():
+    """docs/guidance.md: distance run since the switch, the reached waypoint becomes p, the
+    integral and the distance restart at a switch, and the run is done after the last one."""
+    gp = guidance_params(_config("ilos"), SPEED_MPS)
+    wp = np.array([[0.0, 0.0], [40.0, 30.0], [40.0, 90.0]])
+    gs = np.zeros(NS)
+    gs[S_K] = 1.0
+    guidance_tick(gs, gp, wp, 3, 0.0, 0.0, 0.6, 0.1)
+    guidance_tick(gs, gp, wp, 3, 3.0, 4.0, 0.6, 0.1)  # moved 5 m (north 3, east 4)
+    guidance_tick(gs, gp, wp, 3, 9.0, 12.0, 0.6, 0.1)  # and 10 m more
+    assert gs[S_DIST] == pytest.approx(15.0, rel=1e-12)
+    assert gs[S_YINT] != 0.0
+    guidance_tick(gs, gp, wp, 3, 40.0, 29.0, 0.6, 0.1)  # within R_acc of waypoint 1: switch
+    assert gs[S_K] == 2.0 and (gs[S_PN], gs[S_PE]) == (40.0, 30.0)
+    assert gs[S_DIST] == 0.0  # restarts (the metre run in this tick was before the switch)
+    assert gs[S_YINT] == 0.0  # restarts; the vessel is on the new leg's line, so nothing adds
+    assert gs[S_DONE] == 0.0
+    psi = guidance_tick(gs, gp, wp, 3, 40.0, 89.0, 1.2, 0.1)  # the last waypoint: done
+    assert gs[S_DONE] == 1.0 and psi == 1.2  # the current heading is held
+    gs2 = gs.copy()
+    assert guidance_tick(gs2, gp, wp, 3, 40.0, 95.0, -0.4, 0.1) == -0.4  # k = n_wp: stays done
+    assert gs2[S_DONE] == 1.0 and gs2[S_K] == 3.0
 
 
 def _documented_guidance_keys() -> dict[str, tuple[str, str]]:
