@@ -78,74 +78,6 @@ def g_closed_form(e: np.ndarray, delta: float) -> np.ndarray:
     return h - delta * np.log((delta + h) / np.abs(e))
 
 
-def test_cross_track_error_is_positive_to_starboard():
-    """docs/guidance.md: d_e > 0 when the vessel is to starboard (east of a northbound leg)."""
-    _, err = fly(2.0, 0.02)
-    assert err[0] == pytest.approx(2.0, rel=1e-9)
-    _, err = fly(-2.0, 0.02)
-    assert err[0] == pytest.approx(-2.0, rel=1e-9)
-
-
-@pytest.mark.parametrize("e0_m", [0.2, -0.2])
-def test_small_error_decays_at_rate_u_over_delta(e0_m):
-    t, err = fly(e0_m, 4.0 * LOOKAHEAD_M / SPEED_MPS)
-    assert np.all(np.sign(err) == np.sign(e0_m))  # no overshoot: the law is monotone
-    rate = -np.polyfit(t, np.log(np.abs(err)), 1)[0]
-    # the fit mixes in the nonlinearity e^2 / (2 Delta^2) <= 0.1 % at e0 = 0.2 m, Delta = 5 m
-    assert rate == pytest.approx(SPEED_MPS / LOOKAHEAD_M, rel=0.01)
-
-
-def test_large_error_follows_the_exact_nonlinear_solution():
-    e0 = 20.0  # 4 Delta: far in the nonlinear range, where the approach is nearly linear in time
-    t, err = fly(e0, 30.0)
-    predicted = g_closed_form(np.array([e0]), LOOKAHEAD_M) - SPEED_MPS * t
-    np.testing.assert_allclose(g_closed_form(err, LOOKAHEAD_M), predicted, atol=0.02)
-    # far off the path the law heads almost straight at it: e_dot -> -U
-    assert (err[0] - err[100]) / (t[100] - t[0]) == pytest.approx(
-        SPEED_MPS * e0 / math.hypot(LOOKAHEAD_M, e0), rel=0.01
-    )
-
-
-def test_doubling_the_lookahead_halves_the_rate():
-    """The rate scales as 1 / Delta (the closed form), not just 'decays'."""
-    rates = []
-    for delta in (LOOKAHEAD_M, 2 * LOOKAHEAD_M):
-        t, err = fly(0.1, 3.0 * delta / SPEED_MPS, _config(lookahead_m=delta))
-        rates.append(-np.polyfit(t, np.log(np.abs(err)), 1)[0])
-    assert rates[0] / rates[1] == pytest.approx(2.0, rel=0.01)
-
-
-def test_ilos_without_integral_gain_is_the_lookahead_law():
-    """ILOS with kappa = 0 is lookahead LOS (the integral never enters the heading)."""
-    _, a = fly(3.0, 10.0, _config("lookahead"))
-    _, b = fly(3.0, 10.0, _config("ilos", ilos_gain=0.0))
-    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
-
-
-def test_ilos_removes_a_steady_crab_that_lookahead_leaves():
-    """With a steady cross current V_c (east), lookahead LOS settles where the heading
-    correction balances the drift, U e / sqrt(Delta^2 + e^2) = V_c, i.e. at
-    e_ss = Delta V_c / sqrt(U^2 - V_c^2) on the drift side; ILOS drives e to 0 (Borhaug,
-    Pavlov & Pettersen 2008, CDC, Integral LOS control for path following of underactuated
-    marine surface vessels in the presence of constant ocean currents)."""
-    v_c = 0.2
-    out = {}
-    for law in ("lookahead", "ilos"):
-        gp = guidance_params(_config(law), SPEED_MPS)
-        wp = np.array([[0.0, 0.0], [PATH_LENGTH_M, 0.0]])
-        gs = np.zeros(NS)
-        gs[0] = 1.0
-        n, e, psi = 1.0, 0.0, 0.0
-        for _ in range(int(300.0 / DT_S)):
-            psi = guidance_tick(gs, gp, wp, 2, n, e, psi, DT_S)
-            n += SPEED_MPS * math.cos(psi) * DT_S
-            e += (SPEED_MPS * math.sin(psi) + v_c) * DT_S
-        out[law] = gs[S_CT]
-    expected = LOOKAHEAD_M * v_c / math.sqrt(SPEED_MPS**2 - v_c**2)
-    assert out["lookahead"] == pytest.approx(expected, rel=0.01)
-    assert abs(out["ilos"]) < 0.02 * expected
-
-
 # --------------------------------------------------------------------------------------------
 # every law against its formula in docs/guidance.md, the switching rule, the documented keys
 
@@ -313,3 +245,75 @@ def test_law_codes_select_the_documented_laws():
     assert got["lookahead"] == pytest.approx(got["ilos"], abs=1e-12)
     assert len({round(v, 9) for v in (got["blended"], got["los"], got["lookahead"])}) == 3
     assert sorted(GUIDANCE_LAWS.values()) == list(range(len(GUIDANCE_LAWS)))
+
+
+# --------------------------------------------------------------------------------------------
+# closed-form trajectories (slower: they come last, so a mutation run stops early on the above)
+
+
+def test_cross_track_error_is_positive_to_starboard():
+    """docs/guidance.md: d_e > 0 when the vessel is to starboard (east of a northbound leg)."""
+    _, err = fly(2.0, 0.02)
+    assert err[0] == pytest.approx(2.0, rel=1e-9)
+    _, err = fly(-2.0, 0.02)
+    assert err[0] == pytest.approx(-2.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("e0_m", [0.2, -0.2])
+def test_small_error_decays_at_rate_u_over_delta(e0_m):
+    t, err = fly(e0_m, 4.0 * LOOKAHEAD_M / SPEED_MPS)
+    assert np.all(np.sign(err) == np.sign(e0_m))  # no overshoot: the law is monotone
+    rate = -np.polyfit(t, np.log(np.abs(err)), 1)[0]
+    # the fit mixes in the nonlinearity e^2 / (2 Delta^2) <= 0.1 % at e0 = 0.2 m, Delta = 5 m
+    assert rate == pytest.approx(SPEED_MPS / LOOKAHEAD_M, rel=0.01)
+
+
+def test_large_error_follows_the_exact_nonlinear_solution():
+    e0 = 20.0  # 4 Delta: far in the nonlinear range, where the approach is nearly linear in time
+    t, err = fly(e0, 30.0)
+    predicted = g_closed_form(np.array([e0]), LOOKAHEAD_M) - SPEED_MPS * t
+    np.testing.assert_allclose(g_closed_form(err, LOOKAHEAD_M), predicted, atol=0.02)
+    # far off the path the law heads almost straight at it: e_dot -> -U
+    assert (err[0] - err[100]) / (t[100] - t[0]) == pytest.approx(
+        SPEED_MPS * e0 / math.hypot(LOOKAHEAD_M, e0), rel=0.01
+    )
+
+
+def test_doubling_the_lookahead_halves_the_rate():
+    """The rate scales as 1 / Delta (the closed form), not just 'decays'."""
+    rates = []
+    for delta in (LOOKAHEAD_M, 2 * LOOKAHEAD_M):
+        t, err = fly(0.1, 3.0 * delta / SPEED_MPS, _config(lookahead_m=delta))
+        rates.append(-np.polyfit(t, np.log(np.abs(err)), 1)[0])
+    assert rates[0] / rates[1] == pytest.approx(2.0, rel=0.01)
+
+
+def test_ilos_without_integral_gain_is_the_lookahead_law():
+    """ILOS with kappa = 0 is lookahead LOS (the integral never enters the heading)."""
+    _, a = fly(3.0, 10.0, _config("lookahead"))
+    _, b = fly(3.0, 10.0, _config("ilos", ilos_gain=0.0))
+    np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+
+
+def test_ilos_removes_a_steady_crab_that_lookahead_leaves():
+    """With a steady cross current V_c (east), lookahead LOS settles where the heading
+    correction balances the drift, U e / sqrt(Delta^2 + e^2) = V_c, i.e. at
+    e_ss = Delta V_c / sqrt(U^2 - V_c^2) on the drift side; ILOS drives e to 0 (Borhaug,
+    Pavlov & Pettersen 2008, CDC, Integral LOS control for path following of underactuated
+    marine surface vessels in the presence of constant ocean currents)."""
+    v_c = 0.2
+    out = {}
+    for law in ("lookahead", "ilos"):
+        gp = guidance_params(_config(law), SPEED_MPS)
+        wp = np.array([[0.0, 0.0], [PATH_LENGTH_M, 0.0]])
+        gs = np.zeros(NS)
+        gs[0] = 1.0
+        n, e, psi = 1.0, 0.0, 0.0
+        for _ in range(int(300.0 / DT_S)):
+            psi = guidance_tick(gs, gp, wp, 2, n, e, psi, DT_S)
+            n += SPEED_MPS * math.cos(psi) * DT_S
+            e += (SPEED_MPS * math.sin(psi) + v_c) * DT_S
+        out[law] = gs[S_CT]
+    expected = LOOKAHEAD_M * v_c / math.sqrt(SPEED_MPS**2 - v_c**2)
+    assert out["lookahead"] == pytest.approx(expected, rel=0.01)
+    assert abs(out["ilos"]) < 0.02 * expected
