@@ -169,15 +169,18 @@ def test_switching_inside_the_acceptance_radius_only_strictly():
 
 
 def test_switching_past_the_perpendicular_only_strictly():
-    """(t - p).(c - t) > 0 switches, = 0 (on the perpendicular) does not; legs with east parts."""
-    p, t = (0.0, 0.0), (30.0, 40.0)  # leg direction (0.6, 0.8)
-    on_perp = (30.0 + 80.0, 40.0 - 60.0)  # (c - t) = (80, -60): perpendicular to the leg
+    """(t - p).(c - t) > 0 switches, = 0 (on the perpendicular) does not, even a millimetre
+    past it does; legs off the origin and with east parts, so every coordinate enters."""
+    p = (10.0, -20.0)
+    t = (p[0] + 30.0, p[1] + 40.0)  # leg direction (0.6, 0.8), 50 m
+    on_perp = (t[0] + 80.0, t[1] - 60.0)  # (c - t) = (80, -60): perpendicular to the leg
     assert not _passed(p, t, on_perp, accept=1.0)
-    assert _passed(p, t, (on_perp[0] + 0.3, on_perp[1] + 0.4), accept=1.0)
-    assert not _passed(p, t, (on_perp[0] - 0.3, on_perp[1] - 0.4), accept=1.0)
-    p, t = (0.0, 0.0), (-20.0, 60.0)  # mostly east: the east terms decide
-    assert _passed(p, t, (-20.0, 61.0), accept=0.5)
-    assert not _passed(p, t, (-20.0, 59.0), accept=0.5)
+    eps = 1e-3  # (t - p).(c - t) = 50 m x 1 mm = 0.05 m^2
+    assert _passed(p, t, (on_perp[0] + 0.6 * eps, on_perp[1] + 0.8 * eps), accept=1.0)
+    assert not _passed(p, t, (on_perp[0] - 0.6 * eps, on_perp[1] - 0.8 * eps), accept=1.0)
+    p, t = (5.0, 7.0), (-15.0, 67.0)  # mostly east: the east terms decide
+    assert _passed(p, t, (-15.0, 68.0), accept=0.5)
+    assert not _passed(p, t, (-15.0, 66.0), accept=0.5)
 
 
 def test_waypoint_manager_bookkeeping():
