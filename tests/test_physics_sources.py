@@ -143,3 +143,22 @@ def test_prism_and_dipole_parameters_are_checked():
         Dipole([0, 0, 1], [0, np.nan, 1])
     with pytest.raises(FieldModelError, match="position_m"):
         Dipole([0, 0], [0, 0, 1])
+
+
+def test_random_field_class_defaults_are_the_scenario_defaults():
+    """A RandomField made in Python with only the required arguments equals the one a scenario
+    table with only the required keys gives (one set of defaults for both ways in)."""
+    a = RandomField(5.0, 10.0, seed=4)
+    b = RandomField.from_config({"amplitude_nT": 5.0, "correlation_length_m": 10.0, "seed": 4})
+    assert a.to_dict() == b.to_dict()
+
+
+@pytest.mark.parametrize("name", ["correlation_length_m", "depth_m"])
+def test_random_field_open_bounds_accept_small_positive_values(name):
+    """> 0, not >= 1: half a metre is a valid length (extent_m below about 1.6 m is refused by
+    the wavenumber band check before its own bound matters)."""
+    args = {"amplitude_nT": 5.0, "correlation_length_m": 10.0, "depth_m": 5.0, "extent_m": 100.0,
+            "n_modes": 4, "seed": 3, name: 0.5}  # fmt: skip
+    rf = RandomField(**args)
+    assert getattr(rf, name) == 0.5
+    assert np.all(np.isfinite(rf.field_ned([[0.0, 0.0, -1.0]])))
