@@ -67,3 +67,26 @@ def test_calibration_json_hard_iron_matches_the_injected_truth(log_dir, method, 
     # the reported offset is the zero of the reported correction: W b + k = 0
     W, k = np.asarray(report["W"], float), np.asarray(report["k_nT"], float)
     np.testing.assert_allclose(W @ reported + k, 0.0, atol=1e-6 * np.abs(k).max())
+
+
+#: the residual budget of the synthetic log (tests/synthetic_survey.py defaults): 5 nT white
+#: sensor noise per axis, and 0.05 deg heading + 0.02 deg tilt noise, which turns the ~31 uT
+#: horizontal field by ~27 nT
+SENSOR_NOISE_NT = 5.0
+ATTITUDE_NOISE_LIMIT_NT = 60.0
+
+
+@pytest.mark.filterwarnings("ignore::asvsim.errors.CalibrationWarning")
+def test_calibration_json_residuals_are_the_noise(log_dir, capsys):
+    """The affine fit's residuals in calibration.json: F against the reference at the sensor
+    noise (F is insensitive to attitude noise), each component within the attitude-noise
+    budget, and the vector RMS the root sum of the component RMS values."""
+    out = log_dir / "out_residuals"
+    rc = main(["calibrate", str(log_dir / "log.csv"), "--method", "affine", "--out", str(out),
+               "--reference-ned", REF_ARG])  # fmt: skip
+    assert rc == 0, capsys.readouterr().err
+    diag = json.loads((out / "calibration.json").read_text())["diagnostics"]
+    assert 0.8 * SENSOR_NOISE_NT < diag["residual_F_rms_nT"] < 1.3 * SENSOR_NOISE_NT
+    comps = [diag[f"residual_{a}_rms_nT"] for a in "xyz"]
+    assert all(SENSOR_NOISE_NT < c < ATTITUDE_NOISE_LIMIT_NT for c in comps), comps
+    assert diag["residual_vector_rms_nT"] == pytest.approx(np.sqrt(np.sum(np.square(comps))), rel=1e-9)
