@@ -17,7 +17,10 @@ import pytest
 from synthetic_survey import B_REF, Distortion, make_survey
 from test_calibration_cli import write_csv
 
+from asvsim.calibration import METHODS, fit_ellipse
+from asvsim.calibration.threed import Seed3DCalibrator
 from asvsim.cli import main
+from asvsim.errors import CalibrationError
 
 REF_ARG = ",".join(f"{v:g}" for v in B_REF)
 #: the injected hard iron (nT): every component a different size and sign, several uT
@@ -90,3 +93,31 @@ def test_calibration_json_residuals_are_the_noise(log_dir, capsys):
     comps = [diag[f"residual_{a}_rms_nT"] for a in "xyz"]
     assert all(SENSOR_NOISE_NT < c < ATTITUDE_NOISE_LIMIT_NT for c in comps), comps
     assert diag["residual_vector_rms_nT"] == pytest.approx(np.sqrt(np.sum(np.square(comps))), rel=1e-9)
+
+
+@pytest.mark.parametrize("theta_deg", [-80.0, -30.0, 0.0, 45.0, 89.0, 120.0, 170.0, -150.0])
+def test_ellipse_orientation_is_reported_in_its_documented_range(theta_deg):
+    """An ellipse drawn with its major axis at theta (mod 180 deg) is fitted with theta in
+    (-90, 90] deg (geometry.Ellipse), and the same centre and semi-axes."""
+    t = np.linspace(0.0, 2.0 * np.pi, 200, endpoint=False)
+    th = np.radians(theta_deg)
+    a, b, c = 3.0, 1.2, np.array([0.5, -2.0])
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    pts = c + (rot @ np.vstack([a * np.cos(t), b * np.sin(t)])).T
+    e = fit_ellipse(pts)
+    expected = (theta_deg + 90.0) % 180.0 - 90.0
+    assert -90.0 < np.degrees(e.theta) <= 90.0
+    assert np.degrees(e.theta) == pytest.approx(expected, abs=1e-6)
+    assert (e.a, e.b) == pytest.approx((a, b), rel=1e-9)
+    np.testing.assert_allclose(e.centre, c, atol=1e-9)
+
+
+def test_scalar_method_refuses_an_arc_from_its_minimum_sample_count():
+    """3d needs 300 deg of heading (threed.py): refused on a half circle already at exactly
+    min_samples samples (>=), and one sample fewer is refused for the count."""
+    n = Seed3DCalibrator.min_samples
+    for count, message in ((n, "heading coverage"), (n - 1, f"needs at least {n}")):
+        rng = np.random.default_rng(1)
+        sv = make_survey(rng, n=count, yaw_deg=np.linspace(0.0, 180.0, count), tilt_deg=3.0)
+        with pytest.raises(CalibrationError, match=message):
+            METHODS["3d"]().fit(sv.log, B_REF)
