@@ -113,10 +113,11 @@ def test_ellipse_orientation_is_reported_in_its_documented_range(theta_deg):
 
 
 def test_scalar_method_refuses_an_arc_from_its_minimum_sample_count():
-    """3d needs 300 deg of heading (threed.py): refused on a half circle already at exactly
-    min_samples samples (>=), and one sample fewer is refused for the count."""
+    """3d needs 300 deg of heading (threed.py): refused on a half circle, with its own reason
+    (an arc does not determine the in-plane ellipse), already at exactly min_samples samples
+    (>=); one sample fewer is refused for the count."""
     n = Seed3DCalibrator.min_samples
-    for count, message in ((n, "heading coverage"), (n - 1, f"needs at least {n}")):
+    for count, message in ((n, "in-plane ellipse fit is not determined by an arc"), (n - 1, f"needs at least {n}")):
         rng = np.random.default_rng(1)
         sv = make_survey(rng, n=count, yaw_deg=np.linspace(0.0, 180.0, count), tilt_deg=3.0)
         with pytest.raises(CalibrationError, match=message):
