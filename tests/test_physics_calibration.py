@@ -117,7 +117,8 @@ def test_scalar_method_refuses_an_arc_from_its_minimum_sample_count():
     (an arc does not determine the in-plane ellipse), already at exactly min_samples samples
     (>=); one sample fewer is refused for the count."""
     n = Seed3DCalibrator.min_samples
-    for count, message in ((n, "in-plane ellipse fit is not determined by an arc"), (n - 1, f"needs at least {n}")):
+    own_reason = "in-plane ellipse fit is not determined by an arc"
+    for count, message in ((n, own_reason), (n - 1, f"needs at least {n}")):
         rng = np.random.default_rng(1)
         sv = make_survey(rng, n=count, yaw_deg=np.linspace(0.0, 180.0, count), tilt_deg=3.0)
         with pytest.raises(CalibrationError, match=message):
