@@ -289,3 +289,25 @@ def test_kriso_coefficients_are_the_documented_ones():
     for key, printed in documented.items():
         decimals = len(printed.split(".")[1]) if "." in printed else 0
         assert abs(got[key] - float(printed)) <= 0.5 * 10**-decimals + 1e-12, (key, got[key], printed)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_inertia_matrix_is_fossens_m_rb_plus_m_a(name):
+    """M = M_RB + M_A (Fossen 2021, eq. 6.x, x_g = 0), the added-mass coupling symmetrised."""
+    c = derive_coefficients(PRESETS[name])
+    off = -0.5 * (c.Y_rdot + c.N_vdot)
+    want = np.array([[c.m - c.X_udot, 0, 0], [0, c.m - c.Y_vdot, off], [0, off, c.Iz - c.N_rdot]])
+    np.testing.assert_allclose(c.M, want, rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(c.M) > 0)
+
+
+@pytest.mark.parametrize("name", sorted(PRESETS))
+def test_surge_damping_fit_represents_the_resistance_curve(name):
+    """d1 u + d2 u^2 is fitted to R(u) over 0.1-1.3 x cruise (docs/vessel.md): it reproduces
+    the curve within 1 % from half the cruise speed up (0.3 % measured; the docs: 19.58 vs
+    19.62 N at cruise). Below that the friction line's Reynolds dependence bends away."""
+    p = PRESETS[name]
+    c = derive_coefficients(p)
+    for fraction in (0.5, 0.75, 1.0, 1.3):
+        u = fraction * p.cruise_speed_mps
+        assert -c.X_u * u - c.X_uu * u * u == pytest.approx(float(resistance_N(p, u)), rel=0.01)
