@@ -301,12 +301,20 @@ def test_inertia_matrix_is_fossens_m_rb_plus_m_a(name):
     assert np.all(np.linalg.eigvalsh(c.M) > 0)
 
 
-@pytest.mark.parametrize("name", sorted(PRESETS))
+#: a towing-tank-size model catamaran (0.8 m, 3.5 kg), whose quadratic surge damping is below
+#: 1 kg/m: the fit's clamps at zero must not bite on small craft
+MODEL_HULL = PRESETS["compact"].replace(
+    name="model", length_m=0.8, beam_m=0.36, platform_mass_kg=3.0, payload_mass_kg=0.5, demihull_beam_m=0.09,
+    hull_offset_m=0.135, cg_height_above_waterline_m=0.04, appendage_drag_area_m2=0.0005, cruise_speed_mps=0.5,
+)  # fmt: skip
+
+
+@pytest.mark.parametrize("name", [*sorted(PRESETS), "model"])
 def test_surge_damping_fit_represents_the_resistance_curve(name):
     """d1 u + d2 u^2 is fitted to R(u) over 0.1-1.3 x cruise (docs/vessel.md): it reproduces
     the curve within 1 % from half the cruise speed up (0.3 % measured; the docs: 19.58 vs
     19.62 N at cruise). Below that the friction line's Reynolds dependence bends away."""
-    p = PRESETS[name]
+    p = MODEL_HULL if name == "model" else PRESETS[name]
     c = derive_coefficients(p)
     for fraction in (0.5, 0.75, 1.0, 1.3):
         u = fraction * p.cruise_speed_mps
