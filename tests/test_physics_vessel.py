@@ -304,8 +304,9 @@ def test_inertia_matrix_is_fossens_m_rb_plus_m_a(name):
 #: a towing-tank-size model catamaran (0.8 m, 3.5 kg), whose quadratic surge damping is below
 #: 1 kg/m: the fit's clamps at zero must not bite on small craft
 MODEL_HULL = PRESETS["compact"].replace(
-    name="model", length_m=0.8, beam_m=0.36, platform_mass_kg=3.0, payload_mass_kg=0.5, demihull_beam_m=0.09,
-    hull_offset_m=0.135, cg_height_above_waterline_m=0.04, appendage_drag_area_m2=0.0005, cruise_speed_mps=0.5,
+    name="model", length_m=0.8, beam_m=0.36, platform_mass_kg=3.0, payload_mass_kg=0.5,
+    demihull_beam_m=0.09, hull_offset_m=0.135, cg_height_above_waterline_m=0.04,
+    appendage_drag_area_m2=0.0005, cruise_speed_mps=0.5,
 )  # fmt: skip
 
 
