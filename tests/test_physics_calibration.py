@@ -14,10 +14,12 @@ import json
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 from synthetic_survey import B_REF, Distortion, make_survey
 from test_calibration_cli import write_csv
 
-from asvsim.calibration import METHODS, fit_ellipse
+from asvsim.calibration import METHODS, fit_ellipse, fit_ellipsoid
+from asvsim.calibration.geometry import MIN_ELLIPSOID_POINTS, fit_plane
 from asvsim.calibration.threed import Seed3DCalibrator
 from asvsim.cli import main
 from asvsim.errors import CalibrationError
@@ -123,3 +125,36 @@ def test_scalar_method_refuses_an_arc_from_its_minimum_sample_count():
         sv = make_survey(rng, n=count, yaw_deg=np.linspace(0.0, 180.0, count), tilt_deg=3.0)
         with pytest.raises(CalibrationError, match=message):
             METHODS["3d"]().fit(sv.log, B_REF)
+
+
+def test_plane_fit_far_from_the_origin_recovers_axes_and_spreads():
+    """Points spread 3 : 1 : 0 in a tilted plane centred far from the origin (a hard iron of
+    several uT moves the readings there): the centre, the spreads and the normal come back."""
+    rng = np.random.default_rng(2)
+    u, v = rng.standard_normal(4000), rng.standard_normal(4000)
+    rot = Rotation.from_rotvec([0.3, -0.2, 0.5]).as_matrix()
+    centre = np.array([20000.0, -15000.0, 40000.0])
+    local = np.column_stack([3.0 * u, 1.0 * v, np.zeros_like(u)])
+    pts = centre + local @ rot.T
+    plane = fit_plane(pts)
+    np.testing.assert_allclose(plane.centre, pts.mean(axis=0), rtol=1e-12)
+    want = np.sqrt(np.clip(np.linalg.eigvalsh(np.cov(local.T, bias=True))[::-1], 0.0, None))
+    np.testing.assert_allclose(plane.spread, want, rtol=1e-6, atol=1e-6)
+    assert abs(abs(plane.axes[:, 2] @ rot[:, 2]) - 1.0) < 1e-9
+    assert np.linalg.det(plane.axes) == pytest.approx(1.0)
+
+
+def test_fits_refuse_readings_that_do_not_vary_and_take_their_minimum_point_count():
+    same = np.tile([[1000.0, -2000.0, 500.0]], (20, 1))
+    with pytest.raises(CalibrationError, match="do not vary"):
+        fit_ellipsoid(same)
+    with pytest.raises(CalibrationError, match="do not vary"):
+        fit_ellipse(same[:, :2])
+    # exactly MIN_ELLIPSOID_POINTS points of a known ellipsoid are enough for an exact fit
+    rng = np.random.default_rng(3)
+    d = rng.standard_normal((MIN_ELLIPSOID_POINTS, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    radii, c = np.array([3.0, 2.0, 1.5]), np.array([1.0, -2.0, 0.5])
+    e = fit_ellipsoid(c + d * radii)
+    np.testing.assert_allclose(e.centre, c, atol=1e-6)
+    np.testing.assert_allclose(np.sort(e.radii), np.sort(radii), rtol=1e-6)
