@@ -19,6 +19,7 @@ from synthetic_survey import B_REF, Distortion, make_survey
 from test_calibration_cli import write_csv
 
 from asvsim.calibration import METHODS, fit_ellipse, fit_ellipsoid
+from asvsim.calibration.diagnostics import observability
 from asvsim.calibration.geometry import MIN_ELLIPSOID_POINTS, fit_plane
 from asvsim.calibration.threed import Seed3DCalibrator
 from asvsim.cli import main
@@ -158,3 +159,21 @@ def test_fits_refuse_readings_that_do_not_vary_and_take_their_minimum_point_coun
     e = fit_ellipsoid(c + d * radii)
     np.testing.assert_allclose(e.centre, c, atol=1e-6)
     np.testing.assert_allclose(np.sort(e.radii), np.sort(radii), rtol=1e-6)
+
+
+def test_observability_noise_estimate_and_condition_number():
+    """sigma^2 = RSS / ((n - p - 1) q) (the regression on centred data loses one more degree
+    of freedom to the mean), and the condition number is the ratio of the extreme eigenvalues
+    of the scaled normal matrix; checked on a residual made exactly orthogonal to X."""
+    rng = np.random.default_rng(4)
+    n, p, q = 24, 4, 3
+    X = rng.standard_normal((n, p)) * np.array([300.0, 200.0, 100.0, 50.0])
+    X -= X.mean(axis=0)
+    R = rng.standard_normal((n, q))
+    R -= R.mean(axis=0)
+    E = R - X @ np.linalg.lstsq(X, R, rcond=None)[0]  # orthogonal to X's columns, zero mean
+    Y = X @ rng.standard_normal((p, q)) + E
+    obs, _ = observability(X, Y)
+    assert obs.sigma == pytest.approx(np.sqrt(np.sum(E**2) / ((n - p - 1) * q)), rel=1e-9)
+    evals = np.linalg.eigvalsh((X / obs.scale).T @ (X / obs.scale))
+    assert obs.condition_number == pytest.approx(evals[-1] / evals[0], rel=1e-9)
