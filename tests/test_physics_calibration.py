@@ -158,7 +158,7 @@ def test_fits_refuse_readings_that_do_not_vary_and_take_their_minimum_point_coun
     radii, c = np.array([3.0, 2.0, 1.5]), np.array([1.0, -2.0, 0.5])
     e = fit_ellipsoid(c + d * radii)
     np.testing.assert_allclose(e.centre, c, atol=1e-6)
-    np.testing.assert_allclose(np.sort(e.radii), np.sort(radii), rtol=1e-6)
+    np.testing.assert_allclose(e.radii, radii, rtol=1e-6)  # largest first (geometry.Ellipsoid)
 
 
 def test_observability_noise_estimate_and_condition_number():
