@@ -151,9 +151,10 @@ def test_fits_refuse_readings_that_do_not_vary_and_take_their_minimum_point_coun
         fit_ellipsoid(same)
     with pytest.raises(CalibrationError, match="do not vary"):
         fit_ellipse(same[:, :2])
-    # exactly MIN_ELLIPSOID_POINTS points of a known ellipsoid are enough for an exact fit
+    # ten points (nine quadric coefficients plus one) of a known ellipsoid give an exact fit
+    assert MIN_ELLIPSOID_POINTS == 10
     rng = np.random.default_rng(3)
-    d = rng.standard_normal((MIN_ELLIPSOID_POINTS, 3))
+    d = rng.standard_normal((10, 3))
     d /= np.linalg.norm(d, axis=1, keepdims=True)
     radii, c = np.array([3.0, 2.0, 1.5]), np.array([1.0, -2.0, 0.5])
     e = fit_ellipsoid(c + d * radii)
