@@ -4,7 +4,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-slow bench lint format clean clean-cache
+.PHONY: demo test test-slow bench mutate lint format clean clean-cache
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PY_SYS) -m venv $(VENV)
@@ -24,6 +24,10 @@ test-slow: $(STAMP)
 
 bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+# mutation testing of the physics and calibration tests (docs/testing.md); MUTATE_ARGS e.g. --sample 40
+mutate: $(STAMP)
+	@for t in guidance vessel sources calibration; do nice -n 10 $(PY) tools/mutate.py $$t $(MUTATE_ARGS) || exit 1; done
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check asvsim tests benchmarks

@@ -146,3 +146,9 @@ class BaseStationError(AsvsimError):
 class LevellingError(AsvsimError):
     """A levelling or quality-control request cannot be met (unknown model, missing heading or
     time for the model, arrays of mismatched lengths)."""
+
+
+# --- #18 hardening (environments) ---
+class EnvError(AsvsimError):
+    """Bad input to a gymnasium environment at run time: an action that is not finite real
+    numbers of the action space's shape, unknown reset options, num_envs < 1."""
