@@ -216,6 +216,53 @@ def _made_dirs(path: Path) -> list[Path]:
     return made
 
 
+#: File inside a temporary output folder naming the process writing it ("host pid"), so a
+#: later run can tell a folder left by a killed process (SIGKILL, power loss) from one that a
+#: live process is still writing; removed before the folder is renamed into place.
+WRITER_NAME = ".asvsim-writer"
+
+
+def _writer_id() -> str:
+    import socket
+
+    return f"{socket.gethostname()} {os.getpid()}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's live process
+        return True
+    return True
+
+
+def remove_stale_temporaries(target: str | os.PathLike) -> list[Path]:
+    """Remove the temporary folders of ``target`` (``.NAME.*.partial`` beside it) that a
+    process on this host made and that died before finishing (SIGKILL, power loss: nothing
+    could clean them then). Folders of live processes, of other hosts, or without the writer
+    file are left alone. Returns the folders removed."""
+    import shutil
+    import socket
+
+    t = Path(target)
+    removed = []
+    if not t.parent.is_dir():
+        return removed
+    host = socket.gethostname()
+    for p in t.parent.glob(f".{t.name}.*.partial"):
+        try:
+            who, pid = (p / WRITER_NAME).read_text().rsplit(" ", 1)
+            stale = who == host and not _alive(int(pid))
+        except (OSError, ValueError):
+            continue
+        if stale:
+            shutil.rmtree(p, ignore_errors=True)
+            removed.append(p)
+    return removed
+
+
 @contextlib.contextmanager
 def output_folder(
     target: str | os.PathLike,
@@ -240,15 +287,18 @@ def output_folder(
 
     t = check_output_folder(target, force, inputs, markers)
     made = _made_dirs(t.parent)
+    remove_stale_temporaries(t)
     tmp: Path | None = None
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{t.name}.", suffix=".partial", dir=t.parent))
+        (tmp / WRITER_NAME).write_text(_writer_id())
         for name in seed_files:
             src = t / name
             if src.is_file():
                 (tmp / name).parent.mkdir(parents=True, exist_ok=True)
                 shutil.copy2(src, tmp / name)
         yield tmp
+        (tmp / WRITER_NAME).unlink()
         write_manifest(tmp, command, version)
         os.chmod(tmp, _dir_mode())  # mkdtemp makes 0700; outputs are ordinary folders
         _swap_into_place(tmp, t)

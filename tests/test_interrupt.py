@@ -189,11 +189,6 @@ def test_sigint_over_a_complete_folder_keeps_it_intact(scenario, complete, tmp_p
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    reason="asvsim/io.py does not clean a .partial folder left by a killed run (SIGKILL, power loss) "
-    "on the next run; it is hidden and named .partial, so it is marked, but it stays",
-)
 def test_a_partial_folder_left_by_sigkill_is_cleaned_by_the_next_run(scenario, tmp_path):
     """SIGKILL cannot be caught: the temporary folder stays. The next run should remove it."""
     out = tmp_path / "run"
@@ -209,3 +204,22 @@ def test_a_partial_folder_left_by_sigkill_is_cleaned_by_the_next_run(scenario, t
     assert proc.returncode == 0, err.decode()
     assert_complete(out)
     assert temporaries(out) == []
+
+
+def test_only_temporaries_of_dead_writers_on_this_host_are_removed(tmp_path):
+    import socket
+
+    from asvsim.io import WRITER_NAME, remove_stale_temporaries
+
+    host, dead = socket.gethostname(), 2**22 + 12345  # above the default pid_max: no such process
+    cases = {"dead": f"{host} {dead}", "live": f"{host} {os.getpid()}", "other": f"elsewhere {dead}"}
+    for name, writer in (*cases.items(), ("unmarked", None)):
+        p = tmp_path / f".run.{name}.partial"
+        p.mkdir()
+        if writer is not None:
+            (p / WRITER_NAME).write_text(writer)
+    (tmp_path / ".other.x.partial").mkdir()  # another target's folder
+    removed = remove_stale_temporaries(tmp_path / "run")
+    assert [p.name for p in removed] == [".run.dead.partial"]
+    left = sorted(p.name for p in tmp_path.iterdir())
+    assert left == [".other.x.partial", ".run.live.partial", ".run.other.partial", ".run.unmarked.partial"]
