@@ -95,3 +95,16 @@ def test_quality_control_section_from_a_qc_folder(tmp_path, capsys):
         main(["report", *map(str, runs), "--qc", str(tmp_path / "runs"), "--out", str(tmp_path / "r2")]) == 2
     )
     assert "no qc.json" in capsys.readouterr().err and not (tmp_path / "r2").exists()
+
+
+def test_maps_are_ranked_by_the_error_with_the_common_level_removed(tmp_path):
+    """The survey's common level is unobservable and shared by every map: the summary ranks by
+    the RMSE without it (a map with the smaller plain RMSE but the worse shape comes second)."""
+    runs, maps = _tree(tmp_path)
+    for mp, plain, shape in ((maps[0], 9.0, 6.0), (maps[1], 10.0, 4.0)):
+        met = {"method": mp.name, "truth": {"F_nT": {"rmse_nT": plain, "rmse_offset_removed_nT": shape}}}
+        (mp / "map_metrics.json").write_text(json.dumps(met))
+    md, _ = markdown(collect(runs), collect_maps(maps))
+    summary = md.split("## Summary", 1)[1].split("\n## ", 1)[0]
+    assert f"**{maps[1].name}**" in summary and "**4 nT** with the survey's common level removed" in summary
+    assert f"{maps[0].name} 6 nT (9)" in summary

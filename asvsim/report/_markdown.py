@@ -53,6 +53,11 @@ ERROR_KEYS = (
 
 #: The metric that ranks calibrations in the summary (attitude-independent, what a map uses).
 SUMMARY_KEY = "F_rmse_nT"
+#: The map error that ranks maps: the RMSE against truth with the survey's common level removed.
+#: No calibration against a core model and no crossover observes that level (the calibration
+#: takes the mean anomaly under the track into its hard iron), so it is shared by every map of
+#: the same samples and says nothing of the gridder; the plain RMSE is shown beside it.
+RANK_KEY = "rmse_offset_removed_nT"
 #: Map-folder figure of the map's error against the truth grid, shown beside the map when present.
 MAP_ERROR_FIGURE = ("error.png", "Map error against the truth grid")
 
@@ -119,7 +124,9 @@ def _map_rows(maps: list[Path]) -> list[tuple[Path, dict]]:
 
     def rmse(item):
         f = ((item[1].get("truth") or {}).get("F_nT")) or {}
-        v = f.get("rmse_nT") if isinstance(f, dict) else None
+        if not isinstance(f, dict):
+            return float("inf")
+        v = f.get(RANK_KEY, f.get("rmse_nT"))
         return v if isinstance(v, (int, float)) else float("inf")
 
     return sorted(rows, key=rmse)
@@ -162,9 +169,12 @@ def _summary(runs, map_rows, anomaly_figures, base_dir, lines, figs) -> None:
         text += f"{met.get('n_samples', '-')} samples)"
         if f:
             text += (
-                f": F RMSE against truth **{_fmt(f.get('rmse_nT'))} nT** "
-                f"(bias {_fmt(f.get('bias_nT', '-'))} nT),"
-                f" 95 % interval coverage {_fmt(_coverage(met, '95'))}, 68 % {_fmt(_coverage(met, '68'))}"
+                f": F RMSE against truth **{_fmt(f.get(RANK_KEY, '-'))} nT** with the survey's common level "
+                f"removed ({_fmt(f.get('rmse_nT'))} nT with it: a bias of {_fmt(f.get('bias_nT', '-'))} nT "
+                "that no calibration or crossover observes), 95 % interval coverage "
+                f"{_fmt(f.get('coverage_95_offset_removed', '-'))} ({_fmt(_coverage(met, '95'))} with the "
+                f"level), 68 % {_fmt(f.get('coverage_68_offset_removed', '-'))} "
+                f"({_fmt(_coverage(met, '68'))})"
             )
         text += f"; the other maps: {others}." if others else "."
         lines += [text, ""]
@@ -344,6 +354,7 @@ def markdown(
         lines += ["## Maps", ""]
         rows = [
             [mp.name, met.get("method", "-"), met.get("n_samples", "-"), _truth_F(met).get("rmse_nT", "-"),
+             _truth_F(met).get(RANK_KEY, "-"), _truth_F(met).get("bias_nT", "-"),
              _truth_F(met).get("mae_nT", "-"), _coverage(met, "68"), _coverage(met, "95")]
             for mp, met in map_rows
         ]  # fmt: skip
