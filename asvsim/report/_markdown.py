@@ -137,6 +137,12 @@ def _truth_F(met: dict) -> dict:
     return f if isinstance(f, dict) else {}
 
 
+def _map_score(name: str, f: dict) -> str:
+    """``name RMSE nT (plain RMSE)``: the level-removed RMSE first when the metrics have it."""
+    plain = _fmt(f.get("rmse_nT", "-"))
+    return f"{name} {_fmt(f[RANK_KEY])} nT ({plain})" if RANK_KEY in f else f"{name} {plain} nT"
+
+
 def _coverage(met: dict, level: str) -> object:
     """A map's interval coverage against truth (recorded under F_nT, or at the top in old files)."""
     truth = met.get("truth") or {}
@@ -163,7 +169,7 @@ def _summary(runs, map_rows, anomaly_figures, base_dir, lines, figs) -> None:
     if map_rows:
         mp, met = map_rows[0]
         f = _truth_F(met)
-        others = ", ".join(f"{m.name} {_fmt(_truth_F(x).get('rmse_nT', '-'))} nT" for m, x in map_rows[1:])
+        others = ", ".join(_map_score(m.name, _truth_F(x)) for m, x in map_rows[1:])
         lev = met.get("leveling") or {}
         text = f"**Map.** The best map is **{mp.name}** ({met.get('method', '-')}, "
         text += f"{met.get('n_samples', '-')} samples)"
