@@ -715,3 +715,17 @@ def test_joint_with_the_default_gp_gridder():
     joint = JointCalibrator().fit(sv.log, B_REF)  # asvsim.mapping.GRIDDERS["gp"]
     jt = evaluate(joint.transform(sv.log), sv.truth)
     assert jt["F_rmse_nT"] <= 0.5 * aff["F_rmse_nT"]
+
+
+def test_3d_does_not_warn_on_full_heading_coverage():
+    """Above its warning threshold (340 deg) 3d says nothing of the heading coverage (the
+    300-340 deg band warns: test_3d_heading_coverage_threshold_both_sides)."""
+    import warnings
+
+    rng = np.random.default_rng(101)
+    sv = make_survey(rng, n=3000, tilt_deg=2.0, distortion=typical_distortion(rng))
+    assert heading_coverage_deg(sv.log.euler_rad[:, 2]) >= 340.0
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", CalibrationWarning)
+        make("3d").fit(sv.log, B_REF)
+    assert not [w for w in caught if "heading coverage" in str(w.message)]
