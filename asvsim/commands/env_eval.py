@@ -38,6 +38,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         help='also write F: {policy: {"mean_return", "std_return", "map_rmse_nT" or '
         '"cross_track_rmse_m", "energy_kJ"}}',
     )
+    p.add_argument(
+        "--video",
+        metavar="DIR",
+        help="also write DIR/<policy>.gif: the first episode (seed S) of each policy from the env's "
+        "rgb_array renderer (written whole; an existing asvsim folder is replaced)",
+    )
+    p.add_argument("--force", action="store_true", help="with --video: replace a non-asvsim DIR")
     p.add_argument("--episodes", default="5", metavar="K", help="episodes per policy (default 5)")
     p.add_argument("--seed", default="0", metavar="S", help="seed of the first episode (default 0)")
     return p
@@ -71,6 +78,10 @@ def run(args: argparse.Namespace) -> int:
                 f"--policy {n!r} unknown for {args.env_id}; allowed: {', '.join(POLICIES[args.env_id])} "
                 "or a folder written by asvsim train"
             )
+    if args.video:
+        from asvsim.io import check_output_folder
+
+        check_output_folder(args.video, args.force, tuple(trained), option="--video")
     survey = "Survey" in args.env_id
     err_name = "map_rmse_nT" if survey else "cross_track_rmse_m"
     print(f"{args.env_id}: {episodes} episode(s) per policy, seeds {seed}..{seed + episodes - 1}")
@@ -100,4 +111,23 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         with atomic_path(args.json) as tmp:
             Path(tmp).write_text(json.dumps(scores, indent=2) + "\n")
+    if args.video:
+        _videos(args, names, trained, seed)
     return 0
+
+
+def _videos(args: argparse.Namespace, names: list[str], trained: dict[str, str], seed: int) -> None:
+    """One GIF per policy of its first episode, into the folder ``args.video`` (whole or none)."""
+    from asvsim import __version__
+    from asvsim.envs.baselines import make_policy
+    from asvsim.io import output_folder
+    from asvsim.train.policy import load_policy
+    from asvsim.train.video import episode_frames, write_gif
+
+    command = ["asvsim", *getattr(args, "_argv", [])]
+    with output_folder(args.video, args.force, command, __version__, tuple(trained)) as tmp:
+        for name in names:
+            policy = load_policy(name) if name in trained else make_policy(args.env_id, name, seed=seed)
+            frames = episode_frames(args.env_id, policy, seed=seed)
+            write_gif(frames, Path(tmp) / f"{trained.get(name, name)}.gif")
+    print(f"videos: {', '.join(trained.get(n, n) + '.gif' for n in names)} in {args.video}")
