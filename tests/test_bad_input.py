@@ -778,7 +778,7 @@ def test_demo_writes_one_whole_folder_with_a_manifest_in_each_output(tmp_path, m
     assert main(["demo", "--scenarios", str(scen), "--out", str(out)]) == 0, capsys.readouterr().err
     manifests = sorted(str(p.parent.relative_to(out)) for p in out.rglob(MANIFEST_NAME))
     runs = [f"runs/jangseong_{i}{sub}" for i in (1, 2) for sub in ("", "/calibration/affine")]
-    assert manifests == [".", "map/linear", "report", *runs]
+    assert manifests == [".", "map/linear", "qc", "report", *runs]
     for m in out.rglob(MANIFEST_NAME):
         for f in json.loads(m.read_text())["files"]:
             assert hashlib.sha256((m.parent / f["path"]).read_bytes()).hexdigest() == f["sha256"]
