@@ -279,15 +279,38 @@ def test_cli_level_choices_agree_with_the_library():
 
 
 def test_auto_picks_heading_current_only_with_thruster_currents():
-    from asvsim.mapping.workflow import resolve_level
     from asvsim.processing.leveling import choose_model
 
     assert choose_model("auto", True) == "heading-current"
     assert choose_model("auto", False) == "heading"
     assert choose_model("lines", True) == "lines"
-    with_cur = {"current_port_A": np.zeros(3), "current_stbd_A": np.zeros(3)}
-    assert resolve_level("auto", with_cur) == "heading-current"
-    assert resolve_level("auto", {"current_port_A": np.zeros(3), "current_stbd_A": None}) == "heading"
+
+
+def test_auto_steps_down_to_what_the_crossovers_determine():
+    """2 crossovers per free coefficient (per-file coefficients x files - 1 gauge): the demo's
+    121 crossovers over 5 files carry heading-current (7 x 5 - 1 = 34), fewer step down."""
+    from asvsim.processing.leveling import choose_model
+
+    assert choose_model("auto", True, n_crossovers=121, n_files=5) == "heading-current"
+    assert choose_model("auto", True, n_crossovers=67, n_files=5) == "heading"  # 68 needed
+    assert choose_model("auto", False, n_crossovers=48, n_files=5) == "heading"
+    assert choose_model("auto", False, n_crossovers=47, n_files=5) == "files"
+    assert choose_model("auto", False, n_crossovers=1, n_files=2) == "none"
+    assert choose_model("heading", False, n_crossovers=1, n_files=2) == "heading"  # explicit: kept
+
+
+def test_one_crossover_is_not_levelled_to_zero_by_auto():
+    from asvsim.processing.leveling import level_survey
+
+    t = np.arange(-60.0, 60.0, 1.0)
+    xy = np.vstack([np.column_stack([t, np.zeros_like(t)]), np.column_stack([np.zeros_like(t), t])])
+    f = np.repeat([0, 1], t.size)
+    v = np.where(f == 1, 5.0, 0.0) + 0.1 * np.random.default_rng(0).standard_normal(f.size)
+    rep = level_survey(xy, v, f, "auto")
+    assert rep.crossovers.count == 1 and rep.model == "none" and [s["step"] for s in rep.steps] == ["input"]
+    assert rep.steps[0]["rms_nT"] > 4.0 and rep.to_dict()["model"] == "none"
+    forced = level_survey(xy, v, f, "files")  # an explicit model is fitted (and says so)
+    assert forced.model == "files" and forced.steps[-1]["rms_nT"] < 0.5
 
 
 def test_map_leaves_out_turns_and_unchecked_lines(tmp_path):

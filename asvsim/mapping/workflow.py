@@ -30,7 +30,6 @@ from asvsim.data import Table, read_grid, read_table
 from asvsim.errors import LogFormatError, MappingError
 from asvsim.processing.leveling import CHOICES as _CHOICES
 from asvsim.processing.leveling import DEFAULT as _DEFAULT
-from asvsim.processing.leveling import choose_model
 
 REQUIRED = ("lat_deg", "lon_deg")
 VALUE_COLUMNS = ("F_nT", "D_deg", "I_deg")
@@ -170,11 +169,6 @@ def load_samples(logs: Sequence[Any], use_heading: bool = True) -> dict:
     return res
 
 
-def resolve_level(level: str, s: dict) -> str:
-    """The model ``auto`` stands for on these samples (others unchanged)."""
-    return choose_model(level, s.get("current_port_A") is not None and s.get("current_stbd_A") is not None)
-
-
 def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
     """Level merged samples (:func:`load_samples` output, positions ``xy`` in UTM metres):
     :func:`asvsim.processing.leveling.level_survey` on F - F_ref (or F minus its median),
@@ -184,7 +178,6 @@ def level_samples(s: dict, xy: Any, level: str, decorrugate: bool = False):
     from asvsim.processing.leveling import level_survey
     from asvsim.processing.lines import segment_lines
 
-    level = resolve_level(level, s)
     ref = s["F_ref_nT"] if s["F_ref_nT"] is not None else float(np.median(s["F_nT"]))
     f = s["file_index"].astype(int)
     lines = segment_lines(xy, group=f, time_s=s["time_s"], is_tie=s["is_tie"])

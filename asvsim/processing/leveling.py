@@ -55,12 +55,34 @@ CHOICES = ("auto", *LEVELS)
 DEFAULT = "auto"
 
 
-def choose_model(level: str, has_currents: bool) -> str:
+#: Crossovers ``auto`` asks for per free coefficient of a model (the coefficients per file times
+#: the files, less the gauge): below that the model fits the crossovers' noise (one crossover
+#: between two files would be "levelled" to 0 nT by any model with a heading term).
+MIN_CROSSOVERS_PER_COEFFICIENT = 2
+#: Coefficients per file of the models ``auto`` chooses from (heading-current adds one per
+#: thruster current), and the simpler model it falls back to.
+AUTO_COEFFICIENTS = {"heading-current": 5, "heading": 5, "files": 1}
+AUTO_FALLBACK = {"heading-current": "heading", "heading": "files", "files": "none"}
+
+
+def choose_model(
+    level: str, has_currents: bool, n_crossovers: int | None = None, n_files: int = 1, n_currents: int = 2
+) -> str:
     """The model ``auto`` stands for: heading-current with thruster currents, else heading
-    (the measurement of docs/processing.md); any other level unchanged."""
+    (the measurement of docs/processing.md), stepping down to files, then none, while the
+    crossovers are fewer than :data:`MIN_CROSSOVERS_PER_COEFFICIENT` per free coefficient
+    (when ``n_crossovers`` is given); any other level unchanged (an explicit choice is kept)."""
     if level != "auto":
         return level
-    return "heading-current" if has_currents else "heading"
+    model = "heading-current" if has_currents else "heading"
+    if n_crossovers is None:
+        return model
+    while model != "none":
+        k = AUTO_COEFFICIENTS[model] + (n_currents if model == "heading-current" else 0)
+        if n_crossovers >= MIN_CROSSOVERS_PER_COEFFICIENT * (k * n_files - 1):
+            return model
+        model = AUTO_FALLBACK[model]
+    return model
 
 
 #: Prior standard deviation of each coefficient (nT): weak against crossover noise of a nT,
@@ -348,6 +370,7 @@ class LevellingReport:
     decorrugation : its summary dict (None when not run).
     checked : (n,) bool, False on the samples of lines that no crossover reaches (their
         correction is their file model's extrapolation; a per-line model leaves them as they were).
+    model : the levelling model used ("auto" resolved).
     """
 
     F_levelled_nT: NDArray
@@ -358,6 +381,7 @@ class LevellingReport:
     levelling: Levelling | None = None
     decorrugation: dict | None = None
     checked: NDArray | None = None
+    model: str = "none"
 
     def to_dict(self) -> dict:
         """What ``levelling.json`` holds."""
@@ -399,7 +423,8 @@ def level_survey(
         within each file.
     values : (n,) the quantity to level (nT).
     file_index : (n,) file of each sample.
-    model : one of :data:`LEVELS`.
+    model : one of :data:`LEVELS`, or "auto" (:func:`choose_model`, once the crossovers are
+        counted; the report's ``model`` names the one used).
     time_s, heading_deg : (n,) optional time (s) and heading (degrees from north; the course
         over ground of the segmentation stands in when None).
     currents_A : (n, q) array, optional
@@ -419,8 +444,8 @@ def level_survey(
     """
     from asvsim.processing.lines import segment_lines
 
-    if model not in LEVELS:
-        raise LevellingError(f"level {model!r} unknown; allowed: {', '.join(LEVELS)}")
+    if model not in LEVELS and model != "auto":
+        raise LevellingError(f"level {model!r} unknown; allowed: auto, {', '.join(LEVELS)}")
     xy = np.asarray(xy, float)
     v = np.asarray(values, float)
     f = np.asarray(file_index).astype(int)
@@ -430,6 +455,9 @@ def level_survey(
     if heading_deg is None:
         heading_deg = lines["course_deg"]
     x = find_crossovers(xy, lid)
+    if model == "auto":  # resolved now that the crossovers are known
+        q = 0 if currents_A is None else np.asarray(currents_A).reshape(len(v), -1).shape[1]
+        model = choose_model(model, q > 0, x.count, len(np.unique(f)), q)
     steps = [{"step": "input", **dict(x.statistics(v))}]
     corr = np.zeros(v.size)
     lev = None
@@ -447,4 +475,4 @@ def level_survey(
         steps.append({"step": "decorrugation", **dict(x.statistics(v - corr))})
     crossed = np.unique(np.concatenate([x.line_a, x.line_b]).astype(int))
     checked = (lid < 0) | np.isin(lid, crossed)
-    return LevellingReport(v - corr, corr, lines, x, steps, lev, dec, checked)
+    return LevellingReport(v - corr, corr, lines, x, steps, lev, dec, checked, model)

@@ -35,7 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from asvsim.errors import LevellingError
-from asvsim.processing.leveling import choose_model, level_survey, robust_std
+from asvsim.processing.leveling import level_survey, robust_std
 
 #: var(d4) / sigma^2 for white noise: the sum of the squared binomial coefficients 1 4 6 4 1.
 D4_VARIANCE_FACTOR = 70.0
@@ -257,8 +257,8 @@ def quality_control(
     cur = None
     if "current_port_A" in cols and "current_stbd_A" in cols:
         cur = np.column_stack([cols["current_port_A"], cols["current_stbd_A"]])
-    level = choose_model(level, cur is not None)
     rep = level_survey(xy, F - ref, f, level, time_s=t, heading_deg=heading, lines=lines, currents_A=cur)
+    level = rep.model
     x = rep.crossovers
     before, after = x.statistics(F - ref), x.statistics(rep.F_levelled_nT)
     xo = {
