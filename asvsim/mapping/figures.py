@@ -54,13 +54,29 @@ def track_map_figure(
     _save(fig, path)
 
 
+def _grid_frame(ds: xr.Dataset) -> tuple[float, float, tuple[float, float, float, float]]:
+    """(e0, n0, imshow extent) of the map grid, relative to its floored south-west corner."""
+    e = ds["easting_m"].values
+    n = ds["northing_m"].values
+    e0, n0 = float(np.floor(e.min())), float(np.floor(n.min()))
+    return e0, n0, (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
+
+
+def _track_and_axes(ax, e0: float, n0: float, track_xy, color: str, alpha: float) -> None:
+    """The track (at most MAX_TRACK_POINTS points) and the equal-aspect axes labels."""
+    if track_xy is not None:
+        t = np.asarray(track_xy, float)
+        s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
+        ax.plot(t[::s, 0] - e0, t[::s, 1] - n0, ",", color=color, alpha=alpha)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"easting - {e0:.0f} (m)")
+    ax.set_ylabel(f"northing - {n0:.0f} (m)")
+
+
 def map_panels(ds: xr.Dataset, track_xy: ArrayLike | None = None, fig=None):
     """The interpolated F map and its posterior std side by side (cells outside the mask
     greyed, the track drawn when given). Returns the Figure."""
-    e = ds["easting_m"].values
-    n = ds["northing_m"].values
-    e0, n0 = np.floor(e.min()), np.floor(n.min())
-    ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
+    e0, n0, ext = _grid_frame(ds)
     mask = ds["mask"].values.astype(bool)
     fig = new_figure(figsize=(12, 5.2)) if fig is None else fig
     panels = (("F_nT", "F (nT)", "viridis"), ("F_std_nT", "posterior std of F (nT)", "magma"))
@@ -88,13 +104,7 @@ def map_panels(ds: xr.Dataset, track_xy: ArrayLike | None = None, fig=None):
             vmax=3,
             interpolation="nearest",
         )
-        if track_xy is not None:
-            t = np.asarray(track_xy, float)
-            s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
-            ax.plot(t[::s, 0] - e0, t[::s, 1] - n0, ",", color="w", alpha=0.5)
-        ax.set_aspect("equal")
-        ax.set_xlabel(f"easting - {e0:.0f} (m)")
-        ax.set_ylabel(f"northing - {n0:.0f} (m)")
+        _track_and_axes(ax, e0, n0, track_xy, "w", 0.5)
         ax.set_title(f"{label}, method {ds.attrs.get('method', '?')}")
     return fig
 
@@ -114,10 +124,7 @@ ANOMALY_COLOUR_PERCENTILE = 99.0
 def _diverging(ds: xr.Dataset, values: NDArray, label: str, title: str, track_xy, ax):
     """``values`` on the map grid on a diverging, zero-centred colour scale (range: the
     :data:`ANOMALY_COLOUR_PERCENTILE` of |values| in the mask), cells outside the mask blank."""
-    e = ds["easting_m"].values
-    n = ds["northing_m"].values
-    e0, n0 = np.floor(e.min()), np.floor(n.min())
-    ext = (e[0] - e0, e[-1] - e0, n[0] - n0, n[-1] - n0)
+    e0, n0, ext = _grid_frame(ds)
     if ax is None:
         ax = new_figure(figsize=(6.5, 5.5)).add_subplot()
     shown = np.where(ds["mask"].values.astype(bool), values, np.nan)
@@ -127,13 +134,7 @@ def _diverging(ds: xr.Dataset, values: NDArray, label: str, title: str, track_xy
         shown, origin="lower", extent=ext, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest"
     )
     ax.figure.colorbar(im, ax=ax, label=label)
-    if track_xy is not None:
-        t = np.asarray(track_xy, float)
-        s = max(1, int(np.ceil(len(t) / MAX_TRACK_POINTS)))
-        ax.plot(t[::s, 0] - e0, t[::s, 1] - n0, ",", color="k", alpha=0.3)
-    ax.set_aspect("equal")
-    ax.set_xlabel(f"easting - {e0:.0f} (m)")
-    ax.set_ylabel(f"northing - {n0:.0f} (m)")
+    _track_and_axes(ax, e0, n0, track_xy, "k", 0.3)
     ax.set_title(title, fontsize=9)
     return ax
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from asvsim.mapping.workflow import ERROR_FIGURE
 from asvsim.report._collect import RunEntry, read_json
 
 RUN_FIGURES = (
@@ -58,8 +59,8 @@ SUMMARY_KEY = "F_rmse_nT"
 #: takes the mean anomaly under the track into its hard iron), so it is shared by every map of
 #: the same samples and says nothing of the gridder; the plain RMSE is shown beside it.
 RANK_KEY = "rmse_offset_removed_nT"
-#: Map-folder figure of the map's error against the truth grid, shown beside the map when present.
-MAP_ERROR_FIGURE = ("error.png", "Map error against the truth grid")
+#: Caption of the map folder's error-against-truth figure (asvsim.mapping.workflow.ERROR_FIGURE).
+MAP_ERROR_CAPTION = "Map error against the truth grid"
 
 
 def _fmt(v) -> str:
@@ -207,9 +208,7 @@ def _summary(runs, map_rows, anomaly_figures, base_dir, lines, figs) -> None:
             f"{mp.name}: the map and its standard deviation",
             base_dir,
         )
-        _figure(
-            lines, figs, mp / "figures" / MAP_ERROR_FIGURE[0], f"{mp.name}: {MAP_ERROR_FIGURE[1]}", base_dir
-        )
+        _figure(lines, figs, mp / "figures" / ERROR_FIGURE, f"{mp.name}: {MAP_ERROR_CAPTION}", base_dir)
         f = (anomaly_figures or {}).get(mp.name)
         if f is not None:
             _figure(

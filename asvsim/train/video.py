@@ -55,8 +55,8 @@ def episode_frames(
             done = term or trunc or (max_steps is not None and steps >= max_steps)
             if done or steps % every == 0:
                 frames.append(np.asarray(env.render()))
-            if done:
-                return frames[: max_frames + 1]
+            if done:  # the reset frame, at most max_frames on the way, and always the last
+                return frames if len(frames) <= max_frames + 1 else frames[:max_frames] + frames[-1:]
     finally:
         env.close()
 
