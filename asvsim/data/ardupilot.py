@@ -208,22 +208,10 @@ def _read_dataflash(
             inst = _instance(m, ("Instance", "Inst", "I"))
             inst = (1 if name == "BAT2" else 0) if inst is None else inst
             cur[group].setdefault(inst, []).append((t, float(m.Curr)))
-    mag_label = f"{mag_message} {','.join(mag_fields)}" if mag_message else f"MAG I={compass}"
-    log = _assemble(
-        path,
-        gnss,
-        att,
-        mag,
-        cur,
-        currents,
-        ports,
-        {"gnss": f"GPS I={gps}", "attitude": "ATT", "mag": mag_label},
-        {"esc": "ESC", "bat": "BAT"},
-        attitude_deg=True,
+    boot = np.asarray(boot_unix, float)
+    return _assemble_dataflash(
+        path, gnss, att, mag, cur, currents, ports, gps, compass, mag_message, mag_fields, boot
     )
-    if boot_unix:
-        log.boot_unix_s, log.boot_unix_source = float(np.median(boot_unix)), "GPS GWk/GMS"
-    return log
 
 
 def _decode_records(conn, name: str) -> dict[str, NDArray] | None:
@@ -328,6 +316,17 @@ def _read_dataflash_indexed(
         inst = _column(r, ("Instance", "Inst", "I"), default, len(t)).astype(int)
         for k in np.unique(inst):
             cur[group][int(k)] = np.column_stack([t[inst == k], r["Curr"][inst == k]])
+    boot = np.concatenate(boot_unix) if boot_unix else np.zeros(0)
+    return _assemble_dataflash(
+        path, gnss, att, mag, cur, currents, ports, gps, compass, mag_message, mag_fields, boot
+    )
+
+
+def _assemble_dataflash(
+    path, gnss, att, mag, cur, currents, ports, gps, compass, mag_message, mag_fields, boot_unix
+) -> AutopilotLog:
+    """The AutopilotLog of a DataFlash log's streams (both readers): the message labels, and
+    the boot time in Unix seconds (median of the GPS week/time-of-week estimates, if any)."""
     mag_label = f"{mag_message} {','.join(mag_fields)}" if mag_message else f"MAG I={compass}"
     log = _assemble(
         path,
@@ -341,9 +340,8 @@ def _read_dataflash_indexed(
         {"esc": "ESC", "bat": "BAT"},
         attitude_deg=True,
     )
-    boot = np.concatenate(boot_unix) if boot_unix else np.zeros(0)
-    if len(boot):
-        log.boot_unix_s, log.boot_unix_source = float(np.median(boot)), "GPS GWk/GMS"
+    if len(boot_unix):
+        log.boot_unix_s, log.boot_unix_source = float(np.median(boot_unix)), "GPS GWk/GMS"
     return log
 
 
